@@ -1,0 +1,146 @@
+//! The baseline the seed argues against: a linear spring-dashpot normal contact force.
+//!
+//! For a pair with overlap `ξ > 0`, normal `n` (from `j` to `i`) and normal relative velocity
+//! `v_n = (v_i − v_j)·n`, grain `i` feels `f n` and grain `j` feels `−f n`, with
+//! `f = max(0, k ξ − γ v_n)`: the spring pushes apart, the dashpot damps the approach and the
+//! separation, and the clamp keeps the contact from pulling grains together. Per-grain sums are
+//! gathered in incidence order, so forces are bit-identical whatever the thread count.
+
+use rayon::prelude::*;
+
+use crate::geometry::{Incidence, Pair, normal_and_distance};
+use crate::math::Vector;
+
+const MIN_PARALLEL_LEN: usize = 4096;
+
+/// Stiffness `k` and damping coefficient `γ` of the linear spring-dashpot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpringDashpot {
+    /// Spring constant `k` (force per length of overlap).
+    pub stiffness: f64,
+    /// Dashpot coefficient `γ` (force per normal relative speed).
+    pub damping: f64,
+}
+
+impl SpringDashpot {
+    /// Magnitude of the repulsive normal force for overlap `xi` and normal approach `v_n`.
+    #[must_use]
+    pub fn magnitude(&self, xi: f64, normal_velocity: f64) -> f64 {
+        if xi > 0.0 {
+            (self.stiffness * xi - self.damping * normal_velocity).max(0.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Writes into `forces` the total contact force on every grain.
+    ///
+    /// # Panics
+    /// Panics if the slices disagree in length or `incidence` was not built from `pairs`.
+    pub fn forces<V: Vector>(
+        &self,
+        positions: &[V],
+        velocities: &[V],
+        radii: &[f64],
+        pairs: &[Pair],
+        incidence: &Incidence,
+        pair_forces: &mut Vec<V>,
+        forces: &mut [V],
+    ) {
+        assert_eq!(positions.len(), velocities.len());
+        assert_eq!(positions.len(), forces.len());
+        pair_forces.clear();
+        pair_forces.resize(pairs.len(), V::ZERO);
+        pair_forces
+            .par_iter_mut()
+            .zip(pairs.par_iter())
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|(f, &[i, j])| {
+                let (i, j) = (i as usize, j as usize);
+                let (n, dist) = normal_and_distance(positions[i], positions[j]);
+                let xi = radii[i] + radii[j] - dist;
+                let vn = (velocities[i] - velocities[j]).dot(n);
+                *f = n * self.magnitude(xi, vn);
+            });
+        let pair_forces = &*pair_forces;
+        forces
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|(k, f)| {
+                let mut sum = V::ZERO;
+                for &(p, first) in incidence.of(k) {
+                    if first {
+                        sum += pair_forces[p as usize];
+                    } else {
+                        sum -= pair_forces[p as usize];
+                    }
+                }
+                *f = sum;
+            });
+    }
+
+    /// The explicit stability limit of a pair of reduced mass `mu`: the undamped oscillator
+    /// `μ ẍ = −k x` integrated by symplectic Euler is stable only for `dt < 2/ω`, `ω = √(k/μ)`;
+    /// the dashpot's rate `γ/μ` adds the limit `dt < 2μ/γ`. Returns the smaller.
+    #[must_use]
+    pub fn critical_time_step(&self, mu: f64) -> f64 {
+        let spring = 2.0 * (mu / self.stiffness).sqrt();
+        let dashpot = if self.damping > 0.0 {
+            2.0 * mu / self.damping
+        } else {
+            f64::INFINITY
+        };
+        spring.min(dashpot)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::all_pairs;
+    use crate::math::DVec2;
+
+    #[test]
+    fn spring_pushes_apart_and_never_pulls() {
+        let law = SpringDashpot {
+            stiffness: 10.0,
+            damping: 1.0,
+        };
+        assert_eq!(law.magnitude(0.1, 0.0), 1.0);
+        assert_eq!(law.magnitude(0.0, -5.0), 0.0);
+        assert_eq!(
+            law.magnitude(0.1, 5.0),
+            0.0,
+            "separating fast: clamp, no pull"
+        );
+        assert_eq!(law.magnitude(0.1, -1.0), 2.0, "approaching: damped harder");
+    }
+
+    #[test]
+    fn pair_forces_are_equal_and_opposite() {
+        let law = SpringDashpot {
+            stiffness: 100.0,
+            damping: 0.0,
+        };
+        let x = [DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(10.0, 0.0)];
+        let v = [DVec2::ZERO; 3];
+        let r = [1.0, 1.0, 1.0];
+        let pairs = all_pairs(3);
+        let inc = Incidence::new(3, &pairs);
+        let mut f = [DVec2::ZERO; 3];
+        law.forces(&x, &v, &r, &pairs, &inc, &mut Vec::new(), &mut f);
+        assert_eq!(f[0], DVec2::new(-50.0, 0.0));
+        assert_eq!(f[1], DVec2::new(50.0, 0.0));
+        assert_eq!(f[2], DVec2::ZERO);
+    }
+
+    #[test]
+    fn critical_step_is_two_over_omega() {
+        let law = SpringDashpot {
+            stiffness: 4.0,
+            damping: 0.0,
+        };
+        assert!((law.critical_time_step(1.0) - 1.0).abs() < 1e-15);
+    }
+}

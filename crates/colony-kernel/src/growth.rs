@@ -1,0 +1,140 @@
+//! The growth law of seed Eq. (5), evaluated in closed form at any time.
+//!
+//! The seed's own program accumulates `R += Ṙ·dt` and so overshoots `R_max` by up to one step's
+//! growth; here the radius is a function of time, clamped, and never exceeds `max_radius`.
+
+/// Linear growth from `initial_radius` at `birth_time` to `max_radius` over `mature_time`.
+///
+/// `R(t) = R₀` for `t < birth_time`, `R₀ + (R_max − R₀)(t − t⁺)/T⁺` while growing, `R_max` after
+/// `birth_time + mature_time`. With `R₀ = 0` this is exactly seed Eq. (5), whose growth rate is
+/// `Ṙ⁺ = R_max / T⁺`. A `mature_time` of zero is an instantaneous jump at `birth_time`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GrowthLaw {
+    /// Time `t⁺` at which growth starts.
+    pub birth_time: f64,
+    /// Duration `T⁺` of the linear growth (≥ 0).
+    pub mature_time: f64,
+    /// Radius before and at birth (≥ 0, ≤ `max_radius`).
+    pub initial_radius: f64,
+    /// Radius once mature.
+    pub max_radius: f64,
+}
+
+impl GrowthLaw {
+    /// Fraction of the growth completed at time `t`, in `[0, 1]`.
+    #[must_use]
+    pub fn progress(&self, t: f64) -> f64 {
+        if t < self.birth_time {
+            0.0
+        } else if self.mature_time <= 0.0 {
+            1.0
+        } else {
+            ((t - self.birth_time) / self.mature_time).clamp(0.0, 1.0)
+        }
+    }
+
+    /// Radius at time `t`; never below `initial_radius`, never above `max_radius`.
+    #[must_use]
+    pub fn radius_at(&self, t: f64) -> f64 {
+        let s = self.progress(t);
+        if s >= 1.0 {
+            // Exactly max_radius, with no rounding above it.
+            self.max_radius
+        } else {
+            (self.initial_radius + (self.max_radius - self.initial_radius) * s).min(self.max_radius)
+        }
+    }
+
+    /// Radius growth rate `Ṙ⁺` while growing (infinite for an instantaneous jump).
+    #[must_use]
+    pub fn rate(&self) -> f64 {
+        (self.max_radius - self.initial_radius) / self.mature_time
+    }
+
+    /// Time at which the grain reaches `max_radius`.
+    #[must_use]
+    pub fn maturity_time(&self) -> f64 {
+        self.birth_time + self.mature_time
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The seed's Fig. 1(a) parameters: Ṙ = 0.4, t⁺ = 0.5, T⁺ = 0.25, R_max = 0.1.
+    const PAPER: GrowthLaw = GrowthLaw {
+        birth_time: 0.5,
+        mature_time: 0.25,
+        initial_radius: 0.0,
+        max_radius: 0.1,
+    };
+
+    #[test]
+    fn zero_before_birth() {
+        assert_eq!(PAPER.radius_at(0.0), 0.0);
+        assert_eq!(PAPER.radius_at(0.499_999), 0.0);
+        assert_eq!(PAPER.radius_at(0.5), 0.0);
+    }
+
+    #[test]
+    fn linear_during_growth_at_the_papers_rate() {
+        assert!((PAPER.rate() - 0.4).abs() < 1e-15);
+        for k in 0..=100 {
+            let t = 0.5 + 0.25 * f64::from(k) / 100.0;
+            let expected = 0.4 * (t - 0.5);
+            assert!((PAPER.radius_at(t) - expected).abs() < 1e-15, "t = {t}");
+        }
+    }
+
+    #[test]
+    fn max_radius_after_maturity() {
+        assert_eq!(PAPER.radius_at(0.75), 0.1);
+        assert_eq!(PAPER.radius_at(10.0), 0.1);
+    }
+
+    #[test]
+    fn never_above_max_radius_on_any_step() {
+        // The seed's program accumulates R += Ṙ dt and ends above R_max for dt = 0.1, T = 0.2.
+        let law = GrowthLaw {
+            mature_time: 0.2,
+            ..PAPER
+        };
+        let mut accumulated: f64 = 0.0;
+        let dt = 0.1;
+        let mut t: f64 = 0.0;
+        while t < 1.0 + dt {
+            if law.birth_time <= t && t <= law.maturity_time() {
+                accumulated += law.rate() * dt;
+            }
+            assert!(law.radius_at(t) <= law.max_radius);
+            t += dt;
+        }
+        assert!(accumulated > law.max_radius, "the seed's scheme overshoots");
+        for k in 0..100_000 {
+            let t = f64::from(k) * 1e-5;
+            assert!(law.radius_at(t) <= law.max_radius);
+        }
+    }
+
+    #[test]
+    fn instantaneous_growth_jumps_at_birth() {
+        let law = GrowthLaw {
+            mature_time: 0.0,
+            ..PAPER
+        };
+        assert_eq!(law.radius_at(0.49), 0.0);
+        assert_eq!(law.radius_at(0.5), 0.1);
+    }
+
+    #[test]
+    fn growth_from_a_nonzero_initial_radius() {
+        let law = GrowthLaw {
+            initial_radius: 0.05,
+            ..PAPER
+        };
+        assert_eq!(law.radius_at(0.0), 0.05);
+        assert!((law.radius_at(0.625) - 0.075).abs() < 1e-15);
+        assert_eq!(law.radius_at(0.8), 0.1);
+    }
+}

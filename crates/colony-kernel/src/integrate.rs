@@ -1,0 +1,80 @@
+//! Explicit time integration of forces.
+
+use rayon::prelude::*;
+
+use crate::math::Vector;
+
+const MIN_PARALLEL_LEN: usize = 4096;
+
+/// One semi-implicit (symplectic) Euler step: `v ← v + dt F/m`, then `x ← x + dt v`.
+///
+/// A massless grain (radius 0, not yet born or just budded) has no inertia to integrate: it feels
+/// no acceleration and keeps its velocity. Its placement is the relaxation's job.
+///
+/// # Panics
+/// Panics if the slices disagree in length.
+pub fn symplectic_euler<V: Vector>(
+    positions: &mut [V],
+    velocities: &mut [V],
+    forces: &[V],
+    masses: &[f64],
+    dt: f64,
+) {
+    assert_eq!(positions.len(), velocities.len());
+    assert_eq!(positions.len(), forces.len());
+    assert_eq!(positions.len(), masses.len());
+    positions
+        .par_iter_mut()
+        .zip(velocities.par_iter_mut())
+        .zip(forces.par_iter().zip(masses.par_iter()))
+        .with_min_len(MIN_PARALLEL_LEN)
+        .for_each(|((x, v), (&f, &m))| {
+            if m > 0.0 {
+                *v += f * (dt / m);
+            }
+            *x += *v * dt;
+        });
+}
+
+/// Free flight `x ← x + dt v` (a scene with velocities but no force).
+///
+/// # Panics
+/// Panics if the slices disagree in length.
+pub fn drift<V: Vector>(positions: &mut [V], velocities: &[V], dt: f64) {
+    assert_eq!(positions.len(), velocities.len());
+    positions
+        .par_iter_mut()
+        .zip(velocities.par_iter())
+        .with_min_len(MIN_PARALLEL_LEN)
+        .for_each(|(x, &v)| *x += v * dt);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::DVec2;
+
+    #[test]
+    fn constant_force_gives_the_symplectic_euler_update() {
+        let mut x = [DVec2::ZERO];
+        let mut v = [DVec2::X];
+        symplectic_euler(&mut x, &mut v, &[DVec2::Y * 2.0], &[2.0], 0.5);
+        assert_eq!(v[0], DVec2::new(1.0, 0.5));
+        assert_eq!(x[0], DVec2::new(0.5, 0.25));
+    }
+
+    #[test]
+    fn massless_grain_is_not_accelerated() {
+        let mut x = [DVec2::ZERO];
+        let mut v = [DVec2::ZERO];
+        symplectic_euler(&mut x, &mut v, &[DVec2::X], &[0.0], 1.0);
+        assert_eq!((x[0], v[0]), (DVec2::ZERO, DVec2::ZERO));
+    }
+
+    #[test]
+    fn drift_moves_at_constant_velocity() {
+        let mut x = [DVec2::ZERO];
+        drift(&mut x, &[DVec2::new(1.0, -2.0)], 0.25);
+        assert_eq!(x[0], DVec2::new(0.25, -0.5));
+    }
+}

@@ -1,0 +1,25 @@
+//! Pure numerical kernels of colony, written once for 2-D and 3-D over plain slices.
+//!
+//! Nothing here knows of an ECS: every function takes explicit containers, as rapier's
+//! `PhysicsPipeline::step` does, so the kernels are unit-tested in isolation and the ECS layer
+//! only gathers, calls one kernel and scatters back.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`math`] | the vector types and the [`math::Vector`] trait every kernel is generic over |
+//! | [`growth`] | the growth law (seed Eq. 5) |
+//! | [`geometry`] | overlap, normals, contact detection, the per-grain incidence table |
+//! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
+//! | [`forces`] | the linear spring-dashpot baseline |
+//! | [`integrate`] | explicit integrators |
+//! | [`reference`] | closed-form references |
+
+pub mod forces;
+pub mod geometry;
+pub mod growth;
+pub mod integrate;
+pub mod math;
+pub mod reference;
+pub mod relaxation;
+
+pub use math::{DVec2, DVec3, Vector, ball_mass};
