@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::{Incidence, Pair, normal_and_distance};
+use crate::geometry::{ContactList, normal_and_distance};
 use crate::math::Vector;
 
 const MIN_PARALLEL_LEN: usize = 4096;
@@ -33,20 +33,20 @@ impl SpringDashpot {
         }
     }
 
-    /// Writes into `forces` the total contact force on every grain.
+    /// Writes into `forces` the total contact force on every grain (`pair_forces` is scratch).
     ///
     /// # Panics
-    /// Panics if the slices disagree in length or `incidence` was not built from `pairs`.
+    /// Panics if the slices disagree in length or with `contacts`.
     pub fn forces<V: Vector>(
         &self,
         positions: &[V],
         velocities: &[V],
         radii: &[f64],
-        pairs: &[Pair],
-        incidence: &Incidence,
+        contacts: &ContactList,
         pair_forces: &mut Vec<V>,
         forces: &mut [V],
     ) {
+        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
         assert_eq!(positions.len(), velocities.len());
         assert_eq!(positions.len(), forces.len());
         pair_forces.clear();
@@ -98,7 +98,6 @@ impl SpringDashpot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::all_pairs;
     use crate::math::DVec2;
 
     #[test]
@@ -126,10 +125,9 @@ mod tests {
         let x = [DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(10.0, 0.0)];
         let v = [DVec2::ZERO; 3];
         let r = [1.0, 1.0, 1.0];
-        let pairs = all_pairs(3);
-        let inc = Incidence::new(3, &pairs);
+        let contacts = ContactList::all_pairs(3);
         let mut f = [DVec2::ZERO; 3];
-        law.forces(&x, &v, &r, &pairs, &inc, &mut Vec::new(), &mut f);
+        law.forces(&x, &v, &r, &contacts, &mut Vec::new(), &mut f);
         assert_eq!(f[0], DVec2::new(-50.0, 0.0));
         assert_eq!(f[1], DVec2::new(50.0, 0.0));
         assert_eq!(f[2], DVec2::ZERO);

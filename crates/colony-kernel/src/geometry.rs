@@ -132,6 +132,39 @@ impl Incidence {
     }
 }
 
+/// Contact candidates and their incidence table: what every pair kernel takes.
+#[derive(Clone, Debug, Default)]
+pub struct ContactList {
+    /// Candidate pairs, `i < j`.
+    pub pairs: Vec<Pair>,
+    /// Per-grain incidence of `pairs`.
+    pub incidence: Incidence,
+}
+
+impl ContactList {
+    /// The list for `n` grains and these `pairs`.
+    ///
+    /// # Panics
+    /// Panics if a pair names a grain `>= n`.
+    #[must_use]
+    pub fn new(n: usize, pairs: Vec<Pair>) -> Self {
+        let incidence = Incidence::new(n, &pairs);
+        Self { pairs, incidence }
+    }
+
+    /// Every pair of `n` grains.
+    #[must_use]
+    pub fn all_pairs(n: usize) -> Self {
+        Self::new(n, all_pairs(n))
+    }
+
+    /// Grain count the list was built for.
+    #[must_use]
+    pub fn grains(&self) -> usize {
+        self.incidence.grains()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

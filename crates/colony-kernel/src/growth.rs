@@ -62,7 +62,7 @@ impl GrowthLaw {
 mod tests {
     use super::*;
 
-    /// The seed's Fig. 1(a) parameters: Ṙ = 0.4, t⁺ = 0.5, T⁺ = 0.25, R_max = 0.1.
+    /// The seed's Fig. 1(a) parameters: Ṙ = 0.4, t⁺ = 0.5, T⁺ = 0.25, `R_max` = 0.1.
     const PAPER: GrowthLaw = GrowthLaw {
         birth_time: 0.5,
         mature_time: 0.25,

@@ -12,7 +12,7 @@
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
 //! | [`forces`] | the linear spring-dashpot baseline |
 //! | [`integrate`] | explicit integrators |
-//! | [`reference`] | closed-form references |
+//! | [`reference`](mod@reference) | closed-form references |
 
 pub mod forces;
 pub mod geometry;

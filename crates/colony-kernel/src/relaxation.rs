@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::{Incidence, Pair, normal_and_distance};
+use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
 use crate::math::Vector;
 
 /// Work smaller than this many items runs on the calling thread (rayon splitting costs more).
@@ -77,25 +77,31 @@ impl<V: Vector> Relaxer<V> {
         Self { moves: Vec::new() }
     }
 
-    /// Relaxes `positions` in place until every pair's overlap is at most `params.tolerance`.
+    /// Relaxes `positions` in place until every pair's overlap is at most `params.tolerance`,
+    /// and writes each grain's total move into `displacements`.
     ///
-    /// `masses` are the weights of the shares (the scene's mass weighting chooses them);
-    /// `incidence` must have been built from `pairs` for `positions.len()` grains.
+    /// The displacements are summed from the moves themselves, not taken as `x_end − x_start`,
+    /// so the induced momentum `Σ m Δx` cancels to the round-off of the moves (~1e-16 of them)
+    /// rather than of the positions. `masses` are the weights of the shares (the scene's mass
+    /// weighting chooses them); `contacts` must have been built for `positions.len()` grains.
     ///
     /// # Panics
-    /// Panics if the slices disagree in length with each other or with `incidence`.
+    /// Panics if the slices disagree in length with each other or with `contacts`.
     pub fn relax(
         &mut self,
         positions: &mut [V],
+        displacements: &mut [V],
         radii: &[f64],
         masses: &[f64],
-        pairs: &[Pair],
-        incidence: &Incidence,
+        contacts: &ContactList,
         params: &RelaxParams,
     ) -> RelaxReport {
+        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
         assert_eq!(positions.len(), radii.len());
         assert_eq!(positions.len(), masses.len());
+        assert_eq!(positions.len(), displacements.len());
         assert_eq!(incidence.grains(), positions.len());
+        displacements.fill(V::ZERO);
         self.moves.clear();
         self.moves.resize(
             pairs.len(),
@@ -117,7 +123,7 @@ impl<V: Vector> Relaxer<V> {
                     converged: worst <= params.tolerance,
                 };
             }
-            self.apply(positions, incidence);
+            self.apply(positions, displacements, incidence);
             iterations += 1;
         }
     }
@@ -154,13 +160,14 @@ impl<V: Vector> Relaxer<V> {
     }
 
     /// Moves every grain by the sum of its pairs' shares, gathered in incidence order.
-    fn apply(&self, positions: &mut [V], incidence: &Incidence) {
+    fn apply(&self, positions: &mut [V], displacements: &mut [V], incidence: &Incidence) {
         let moves = &self.moves;
         positions
             .par_iter_mut()
+            .zip(displacements.par_iter_mut())
             .enumerate()
             .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(k, x)| {
+            .for_each(|(k, (x, d))| {
                 let mut dx = V::ZERO;
                 for &(p, first) in incidence.of(k) {
                     let mv = moves[p as usize];
@@ -171,6 +178,7 @@ impl<V: Vector> Relaxer<V> {
                     }
                 }
                 *x += dx;
+                *d += dx;
             });
     }
 }
@@ -197,7 +205,7 @@ pub fn momentum<V: Vector>(masses: &[f64], velocities: &[V]) -> V {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{all_pairs, overlap};
+    use crate::geometry::overlap;
     use crate::math::{DVec2, DVec3, ball_mass};
 
     fn params(factor: f64) -> RelaxParams {
@@ -209,9 +217,17 @@ mod tests {
     }
 
     fn relax_all<V: Vector>(x: &mut [V], r: &[f64], m: &[f64], p: &RelaxParams) -> RelaxReport {
-        let pairs = all_pairs(x.len());
-        let inc = Incidence::new(x.len(), &pairs);
-        Relaxer::new().relax(x, r, m, &pairs, &inc, p)
+        let contacts = ContactList::all_pairs(x.len());
+        let mut d = vec![V::ZERO; x.len()];
+        let x0 = x.to_vec();
+        let report = Relaxer::new().relax(x, &mut d, r, m, &contacts, p);
+        for k in 0..x.len() {
+            assert!(
+                (x[k] - x0[k] - d[k]).length() <= 1e-12,
+                "displacement = move"
+            );
+        }
+        report
     }
 
     #[test]
@@ -224,8 +240,12 @@ mod tests {
         assert!(report.converged);
         assert_eq!(report.iterations, 1);
         assert!(overlap(x[0], x[1], r[0], r[1]) <= 1e-15);
-        let p = (x[0] - x0[0]) * m[0] + (x[1] - x0[1]) * m[1];
-        assert!(p.length() <= 1e-18, "momentum {p:?}");
+        let contacts = ContactList::all_pairs(2);
+        let mut y = x0;
+        let mut d = [DVec2::ZERO; 2];
+        Relaxer::new().relax(&mut y, &mut d, &r, &m, &contacts, &params(1.0));
+        let p = momentum(&m, &d);
+        assert!(p.length() <= 1e-19, "momentum {p:?}");
         // Seed Eqs. (9)-(10): the small grain takes the large share.
         let moved_small = (x[1] - x0[1]).length();
         let moved_large = (x[0] - x0[0]).length();

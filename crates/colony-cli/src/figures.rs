@@ -1,0 +1,491 @@
+//! `colony figures`: the seed paper's Figs. 1, 3 and 4 regenerated from our runs, with the
+//! closed form drawn beside the numerical curves, and the convergence study of the two mass
+//! weightings (`convergence.csv`, `convergence.png`).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use colony_scenario::{MassWeighting, Scenario, TwoGrainCase};
+use plotters::prelude::*;
+
+use crate::CliError;
+use crate::output::write_atomic;
+use crate::plot::{
+    self, Curve, Disc, Legend, Mark, PALETTE, Panel, draw_discs, draw_panel, generation_color,
+};
+use crate::simulate::{Trace, fitted_order, simulate};
+
+fn load(dir: &Path, file: &str) -> Result<Scenario, CliError> {
+    Scenario::load(&dir.join(file)).map_err(|e| CliError::Input(e.to_string()))
+}
+
+fn run(s: &Scenario) -> Result<Trace, CliError> {
+    let trace = simulate(s)?;
+    match &trace.failure {
+        Some(f) => Err(CliError::Physical(format!("{}: {f}", s.name()))),
+        None => Ok(trace),
+    }
+}
+
+fn case(s: &Scenario) -> Result<TwoGrainCase, CliError> {
+    s.two_grain_case()
+        .ok_or_else(|| CliError::Input(format!("{}: not a two-grain closed-form scene", s.name())))
+}
+
+fn without_relaxation(s: &Scenario) -> Scenario {
+    let mut s = s.clone();
+    s.relaxation = None;
+    s
+}
+
+/// Every `k`-th point, so markers stay legible.
+fn every<T: Clone>(v: &[T], k: usize) -> Vec<T> {
+    v.iter().step_by(k.max(1)).cloned().collect()
+}
+
+/// (t, f(row)) for every row.
+fn series(trace: &Trace, f: impl Fn(&crate::simulate::Row) -> f64) -> Vec<(f64, f64)> {
+    trace.rows.iter().map(|r| (r.time, f(r))).collect()
+}
+
+fn png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&plot::Area<'_>) -> plot::PlotResult,
+) -> Result<(), CliError> {
+    let tmp = crate::output::temporary_name(path);
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| CliError::Io(e.to_string()))?;
+        draw(&root).map_err(CliError::Io)?;
+        root.present().map_err(|e| CliError::Io(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))
+}
+
+fn discs_at(trace: &Trace, t: f64) -> Vec<Disc> {
+    let row = trace
+        .rows
+        .iter()
+        .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+        .expect("a run logs at least its initial state");
+    row.tracked
+        .iter()
+        .enumerate()
+        .map(|(k, g)| Disc {
+            x: g.position[0],
+            y: g.position[1],
+            r: g.radius,
+            color: generation_color(k as u32),
+        })
+        .collect()
+}
+
+/// Writes `fig1.png`, `fig3.png`, `fig4.png`, `convergence.png` and `convergence.csv` into
+/// `out`, from the paper scenarios in `scenarios`.
+///
+/// # Errors
+/// A [`CliError`] if a scenario is missing or bad, a run fails, or a file cannot be written.
+pub fn write_all(scenarios: &Path, out: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::Io(format!("{}: {e}", out.display())))?;
+    let paper = load(scenarios, "paper_two_grains.json")?;
+    let soft = load(scenarios, "paper_spring_dashpot.json")?;
+    let stiff = load(scenarios, "paper_spring_dashpot_stiff.json")?;
+    let spheres = load(scenarios, "paper_two_spheres_3d.json")?;
+    let relaxed = run(&paper)?;
+    let growth_only = run(&without_relaxation(&paper))?;
+    let soft_run = run(&soft)?;
+    let stiff_run = run(&stiff)?;
+    let paper_case = case(&paper)?;
+
+    figure_1(out, &relaxed, &growth_only, &soft_run, &stiff_run)?;
+    figure_3(out, &relaxed, &growth_only, &paper_case)?;
+    figure_4(out, &paper, &spheres)?;
+    let report = convergence(out, &paper, &spheres)?;
+    print!("{report}");
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn figure_1(
+    out: &Path,
+    relaxed: &Trace,
+    growth_only: &Trace,
+    soft: &Trace,
+    stiff: &Trace,
+) -> Result<(), CliError> {
+    let radius = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].radius;
+    let panel_a = Panel {
+        title: "(a) radii: bud R_i (circles), mother R_j (line)".into(),
+        x_label: "t".into(),
+        y_label: "R".into(),
+        curves: vec![
+            Curve::new(
+                "R_i",
+                every(&series(relaxed, radius(1)), 20),
+                PALETTE[1],
+                Mark::Circles,
+            ),
+            Curve::new("R_j", series(relaxed, radius(0)), PALETTE[0], Mark::Line),
+        ],
+        ..Panel::default()
+    };
+    let overlap = |r: &crate::simulate::Row| r.max_overlap;
+    let panel_b = Panel {
+        title: "(b) overlap produced by growth".into(),
+        x_label: "t".into(),
+        y_label: "overlap".into(),
+        curves: vec![
+            Curve::new(
+                "growth alone (no contact response)",
+                series(growth_only, overlap),
+                PALETTE[0],
+                Mark::Line,
+            ),
+            Curve::new(
+                "spring-dashpot k=0.1, gamma=0.1",
+                series(soft, overlap),
+                PALETTE[1],
+                Mark::Line,
+            ),
+            Curve::new(
+                "spring-dashpot k=10 (bud ejected)",
+                series(stiff, overlap),
+                PALETTE[2],
+                Mark::Line,
+            ),
+            Curve::new(
+                "implicit step",
+                series(relaxed, overlap),
+                PALETTE[3],
+                Mark::Line,
+            ),
+        ],
+        ..Panel::default()
+    };
+    png(&out.join("fig1.png"), (1400, 1000), |root| {
+        let areas = root.split_evenly((2, 2));
+        draw_panel(&areas[0], &panel_a)?;
+        draw_panel(&areas[1], &panel_b)?;
+        draw_discs(
+            &areas[2],
+            "(c) spring-dashpot only, t = 0.75",
+            "unphysical overlap",
+            &discs_at(soft, 0.75),
+        )?;
+        draw_discs(
+            &areas[3],
+            "(d) implicit step, t = 0.75",
+            "expected: in contact, no overlap",
+            &discs_at(relaxed, 0.75),
+        )
+    })
+}
+
+fn figure_3(
+    out: &Path,
+    relaxed: &Trace,
+    growth_only: &Trace,
+    case: &TwoGrainCase,
+) -> Result<(), CliError> {
+    let pos = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].position[0];
+    let times: Vec<f64> = relaxed.rows.iter().map(|r| r.time).collect();
+    let exact = |k: usize| -> Vec<(f64, f64)> {
+        times
+            .iter()
+            .map(|&t| {
+                let (m, b) = case.positions_at(t);
+                (t, if k == case.mother { m[0] } else { b[0] })
+            })
+            .collect()
+    };
+    let panel_a = Panel {
+        title: "(a) positions before (squares) and after (circles) the implicit step".into(),
+        x_label: "t".into(),
+        y_label: "x".into(),
+        curves: vec![
+            Curve::new(
+                "x_i before",
+                every(&series(growth_only, pos(1)), 20),
+                PALETTE[1],
+                Mark::Squares,
+            ),
+            Curve::new(
+                "x_j before",
+                every(&series(growth_only, pos(0)), 20),
+                PALETTE[0],
+                Mark::Squares,
+            ),
+            Curve::new(
+                "x_i after",
+                every(&series(relaxed, pos(1)), 20),
+                PALETTE[1],
+                Mark::Circles,
+            ),
+            Curve::new(
+                "x_j after",
+                every(&series(relaxed, pos(0)), 20),
+                PALETTE[0],
+                Mark::Circles,
+            ),
+            Curve::new("closed form", exact(1), BLACK, Mark::Line),
+            Curve::new("", exact(0), BLACK, Mark::Line),
+        ],
+        ..Panel::default()
+    };
+    let overlap = |r: &crate::simulate::Row| r.max_overlap;
+    let panel_b = Panel {
+        title: "(b) overlap before (squares) and after (circles)".into(),
+        x_label: "t".into(),
+        y_label: "overlap".into(),
+        curves: vec![
+            Curve::new(
+                "before",
+                every(&series(growth_only, overlap), 20),
+                PALETTE[1],
+                Mark::Squares,
+            ),
+            Curve::new(
+                "after",
+                every(&series(relaxed, overlap), 20),
+                PALETTE[0],
+                Mark::Circles,
+            ),
+        ],
+        ..Panel::default()
+    };
+    plot::save_panels(
+        &out.join("fig3.png"),
+        (1400, 550),
+        (1, 2),
+        &[panel_a, panel_b],
+    )
+    .map_err(CliError::Io)
+}
+
+/// Time steps of the paper's Fig. 4 sweep.
+pub const FIG4_DTS: [f64; 9] = [1e-1, 5e-2, 2e-2, 1e-2, 5e-3, 2e-3, 1e-3, 1e-4, 1e-5];
+/// Growth durations of the paper's Fig. 4 sweep.
+pub const FIG4_MATURE_TIMES: [f64; 5] = [0.05, 0.10, 0.15, 0.20, 0.25];
+/// Time steps of the convergence study, `2^-5 … 2^-11`: powers of two, so every step time is
+/// exact in binary and each divides the birth and growth times of the paper scene — no step
+/// straddles a kink of the growth law, and the leading-error predictions hold as derived.
+pub const CONVERGENCE_DTS: [f64; 7] = [
+    0.031_25,
+    0.015_625,
+    0.007_812_5,
+    0.003_906_25,
+    0.001_953_125,
+    0.000_976_562_5,
+    0.000_488_281_25,
+];
+
+fn with(base: &Scenario, dt: f64, mature_time: Option<f64>, weighting: MassWeighting) -> Scenario {
+    let mut s = base.clone();
+    s.time.dt = dt;
+    if let Some(t) = mature_time {
+        for g in &mut s.grains {
+            if let Some(growth) = &mut g.growth {
+                growth.mature_time = t;
+            }
+        }
+    }
+    if let Some(r) = &mut s.relaxation {
+        r.mass_weighting = weighting;
+    }
+    s
+}
+
+fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliError> {
+    let mut com_curves = Vec::new();
+    let mut vel_curves = Vec::new();
+    for (k, &t_grow) in FIG4_MATURE_TIMES.iter().enumerate() {
+        let mut com = Vec::new();
+        let mut vel = Vec::new();
+        for &dt in &FIG4_DTS {
+            let trace = run(&with(paper, dt, Some(t_grow), MassWeighting::EndOfStep))?;
+            let last = trace.rows.last().expect("rows");
+            com.push((dt, last.com[0]));
+            let vmax = trace
+                .rows
+                .iter()
+                .map(|r| r.momentum.iter().map(|p| p * p).sum::<f64>().sqrt() / r.mass)
+                .fold(0.0, f64::max);
+            vel.push((dt, vmax));
+        }
+        let label = format!("T = {t_grow}");
+        com_curves.push(Curve::new(
+            label.clone(),
+            com.clone(),
+            PALETTE[k],
+            Mark::Circles,
+        ));
+        com_curves.push(Curve::new("", com, PALETTE[k], Mark::Line));
+        vel_curves.push(Curve::new(label, vel, PALETTE[k], Mark::Circles));
+    }
+    let exact = case(paper)?.centre_of_mass_at(paper.time.t_end)[0];
+    com_curves.push(Curve::new(
+        format!("closed form 1 + pi a/4 = {exact:.6}"),
+        vec![(FIG4_DTS[8], exact), (FIG4_DTS[0], exact)],
+        BLACK,
+        Mark::Line,
+    ));
+    let panel_a = Panel {
+        title: "(a) centre of mass at t = 1 against dt".into(),
+        x_label: "dt".into(),
+        y_label: "x_com".into(),
+        curves: com_curves,
+        log_x: true,
+        legend: Legend::LowerLeft,
+        ..Panel::default()
+    };
+    let panel_b = Panel {
+        title: "(b) largest |v_com| over the run against dt".into(),
+        x_label: "dt".into(),
+        y_label: "|v_com|".into(),
+        curves: vel_curves,
+        log_x: true,
+        legend: Legend::UpperRight,
+        ..Panel::default()
+    };
+    let sphere_run = run(spheres)?;
+    let sphere_case = case(spheres)?;
+    let pos = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].position[0];
+    let times: Vec<f64> = sphere_run.rows.iter().map(|r| r.time).collect();
+    let exact_path = |bud: bool| -> Vec<(f64, f64)> {
+        times
+            .iter()
+            .map(|&t| {
+                let (m, b) = sphere_case.positions_at(t);
+                (t, if bud { b[0] } else { m[0] })
+            })
+            .collect()
+    };
+    let com_exact: Vec<(f64, f64)> = times
+        .iter()
+        .map(|&t| (t, sphere_case.centre_of_mass_at(t)[0]))
+        .collect();
+    let panel_c = Panel {
+        title: "(c) 3-D spheres: positions and centre of mass".into(),
+        x_label: "t".into(),
+        y_label: "x".into(),
+        curves: vec![
+            Curve::new(
+                "bud",
+                every(&series(&sphere_run, pos(1)), 20),
+                PALETTE[1],
+                Mark::Circles,
+            ),
+            Curve::new(
+                "mother",
+                every(&series(&sphere_run, pos(0)), 20),
+                PALETTE[0],
+                Mark::Circles,
+            ),
+            Curve::new(
+                "centre of mass",
+                every(&series(&sphere_run, |r| r.com[0]), 20),
+                PALETTE[2],
+                Mark::Circles,
+            ),
+            Curve::new("closed form", exact_path(true), BLACK, Mark::Line),
+            Curve::new("", exact_path(false), BLACK, Mark::Line),
+            Curve::new("", com_exact, BLACK, Mark::Line),
+        ],
+        ..Panel::default()
+    };
+    let sweeps = |r: &crate::simulate::Row| f64::from(r.iterations);
+    let panel_d = Panel {
+        title: "(d) relaxation sweeps per step (paper scene, dt = 1e-3)".into(),
+        x_label: "t".into(),
+        y_label: "sweeps".into(),
+        curves: vec![Curve::new(
+            "factor 1",
+            series(&run(paper)?, sweeps),
+            PALETTE[0],
+            Mark::Line,
+        )],
+        ..Panel::default()
+    };
+    plot::save_panels(
+        &out.join("fig4.png"),
+        (1400, 1000),
+        (2, 2),
+        &[panel_a, panel_b, panel_c, panel_d],
+    )
+    .map_err(CliError::Io)
+}
+
+/// Final centre-of-mass error against dt for both weightings in 2-D and 3-D; writes
+/// `convergence.csv` and `convergence.png` and returns a text report with the fitted orders.
+fn convergence(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<String, CliError> {
+    let mut csv = String::from("dimension,mass_weighting,dt,com,com_exact,error,predicted_error\n");
+    let mut report = String::new();
+    let mut curves = Vec::new();
+    let combos = [
+        (paper, MassWeighting::EndOfStep, "end_of_step"),
+        (paper, MassWeighting::Midpoint, "midpoint"),
+        (spheres, MassWeighting::EndOfStep, "end_of_step"),
+        (spheres, MassWeighting::Midpoint, "midpoint"),
+    ];
+    for (k, (base, weighting, name)) in combos.into_iter().enumerate() {
+        let c = case(base)?;
+        let t_end = base.time.t_end;
+        let exact = c.centre_of_mass_at(t_end);
+        let mut points = Vec::new();
+        let mut predicted = Vec::new();
+        for &dt in &CONVERGENCE_DTS {
+            let trace = run(&with(base, dt, None, weighting))?;
+            let com = &trace.rows.last().expect("rows").com;
+            let error = com
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            // At the end both grains are mature and touching, so the centre of mass errs by
+            // exactly the mother's error (equal final masses: half of it, twice).
+            let lead = match weighting {
+                MassWeighting::EndOfStep => c.reference.end_of_step_error_per_dt() * dt,
+                MassWeighting::Midpoint => c.reference.midpoint_error_per_dt2() * dt * dt,
+            }
+            .abs();
+            writeln!(
+                csv,
+                "{},{name},{dt},{},{},{error:e},{lead:e}",
+                base.dimension, com[0], exact[0]
+            )
+            .expect("write to String");
+            points.push((dt, error));
+            predicted.push((dt, lead));
+        }
+        let order = fitted_order(&points);
+        writeln!(
+            report,
+            "{}-D {name}: fitted order {order:.3}",
+            base.dimension
+        )
+        .expect("write to String");
+        curves.push(Curve::new(
+            format!("{}-D {name} (order {order:.2})", base.dimension),
+            points,
+            PALETTE[k],
+            Mark::Circles,
+        ));
+        curves.push(Curve::new("", predicted, PALETTE[k], Mark::Line));
+    }
+    write_atomic(&out.join("convergence.csv"), csv.as_bytes())?;
+    let panel = Panel {
+        title: "error of the final centre of mass (markers: runs, lines: leading-term prediction)"
+            .into(),
+        x_label: "dt".into(),
+        y_label: "|com - closed form|".into(),
+        curves,
+        log_x: true,
+        log_y: true,
+        legend: Legend::LowerRight,
+    };
+    plot::save_panels(&out.join("convergence.png"), (1000, 700), (1, 1), &[panel])
+        .map_err(CliError::Io)?;
+    Ok(report)
+}

@@ -1,0 +1,138 @@
+//! In-memory runs, dimension-erased, for figures and studies: no file is written.
+
+use colony_ecs::{GrainState, SeriesRow, Simulation};
+use colony_kernel::{DVec2, DVec3, Vector};
+use colony_scenario::Scenario;
+
+use crate::CliError;
+
+/// A tracked grain's columns, as plain vectors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackedRow {
+    /// Radius.
+    pub radius: f64,
+    /// Position.
+    pub position: Vec<f64>,
+    /// Induced (relaxation) velocity.
+    pub induced_velocity: Vec<f64>,
+}
+
+/// One logged step, as plain vectors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Time.
+    pub time: f64,
+    /// Total mass.
+    pub mass: f64,
+    /// Centre of mass.
+    pub com: Vec<f64>,
+    /// Total momentum.
+    pub momentum: Vec<f64>,
+    /// Largest overlap.
+    pub max_overlap: f64,
+    /// Relaxation sweeps that step.
+    pub iterations: u32,
+    /// Tracked grains.
+    pub tracked: Vec<TrackedRow>,
+}
+
+/// A whole run, as plain vectors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    /// Logged rows, from step 0.
+    pub rows: Vec<Row>,
+    /// Final grains: position, radius, generation.
+    pub grains: Vec<(Vec<f64>, f64, u32)>,
+    /// The failure, if the run stopped early.
+    pub failure: Option<String>,
+    /// Sweeps over the whole run.
+    pub total_iterations: u64,
+}
+
+fn row<V: Vector>(r: &SeriesRow<V>) -> Row {
+    Row {
+        time: r.time,
+        mass: r.stats.mass,
+        com: r.stats.centre_of_mass.to_vec(),
+        momentum: r.stats.momentum.to_vec(),
+        max_overlap: r.stats.max_overlap,
+        iterations: r.iterations,
+        tracked: r
+            .tracked
+            .iter()
+            .map(|g| TrackedRow {
+                radius: g.radius,
+                position: g.position.to_vec(),
+                induced_velocity: g.induced_velocity.to_vec(),
+            })
+            .collect(),
+    }
+}
+
+fn simulate_in<V: Vector>(scenario: &Scenario) -> Result<Trace, CliError> {
+    let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.to_string()))?;
+    let mut rows: Vec<Row> = sim.drain_series().iter().map(row).collect();
+    let mut failure = None;
+    while !sim.is_finished() {
+        if let Err(f) = sim.step() {
+            failure = Some(f.to_string());
+            break;
+        }
+        rows.extend(sim.drain_series().iter().map(row));
+    }
+    let grains: Vec<GrainState<V>> = if failure.is_some() {
+        sim.last_good_grains()
+    } else {
+        sim.grains()
+    };
+    Ok(Trace {
+        rows,
+        grains: grains
+            .iter()
+            .map(|g| (g.position.to_vec(), g.radius, g.generation))
+            .collect(),
+        failure,
+        total_iterations: sim.relaxation_stats().total_iterations,
+    })
+}
+
+/// Runs a validated scenario to its end in memory.
+///
+/// # Errors
+/// [`CliError::Input`] if the scenario cannot be set up.
+pub fn simulate(scenario: &Scenario) -> Result<Trace, CliError> {
+    match scenario.dimension {
+        2 => simulate_in::<DVec2>(scenario),
+        _ => simulate_in::<DVec3>(scenario),
+    }
+}
+
+/// Least-squares slope of `ln e` against `ln h`: the observed order of convergence.
+#[must_use]
+pub fn fitted_order(points: &[(f64, f64)]) -> f64 {
+    let logs: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(h, e)| *h > 0.0 && *e > 0.0)
+        .map(|(h, e)| (h.ln(), e.ln()))
+        .collect();
+    let n = logs.len() as f64;
+    let mx = logs.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = logs.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = logs.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    sxy / sxx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fitted_order;
+
+    #[test]
+    fn fitted_order_recovers_a_power_law() {
+        let pts: Vec<(f64, f64)> = [1e-1, 1e-2, 1e-3]
+            .iter()
+            .map(|&h: &f64| (h, 3.0 * h * h))
+            .collect();
+        assert!((fitted_order(&pts) - 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,211 @@
+//! Resources: scenario-driven `…Params`, per-step `…Stats`, and the shared tables of a step.
+
+use bevy_ecs::prelude::*;
+use colony_kernel::Vector;
+use colony_kernel::forces::SpringDashpot;
+use colony_kernel::geometry::ContactList;
+use colony_kernel::relaxation::{RelaxParams, Relaxer};
+use colony_scenario::MassWeighting;
+
+/// Time stepping from the scenario.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct TimeParams {
+    /// Nominal step.
+    pub dt: f64,
+    /// Start time.
+    pub t_start: f64,
+    /// End time; the last step is shortened to land on it.
+    pub t_end: f64,
+    /// Number of steps to `t_end`.
+    pub steps: u64,
+}
+
+impl TimeParams {
+    /// Time after `step` steps: `t_start + step·dt` (a product, so no drift from summing), never
+    /// past `t_end`, and exactly `t_end` after the last step.
+    #[must_use]
+    pub fn time_at(&self, step: u64) -> f64 {
+        if step >= self.steps {
+            self.t_end
+        } else {
+            (self.t_start + step as f64 * self.dt).min(self.t_end)
+        }
+    }
+}
+
+/// The simulation clock. During a step, `time` is the step's end and `previous` its start.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct Clock {
+    /// Steps completed (or, during a step, the step being taken, counted from 1).
+    pub step: u64,
+    /// Current time.
+    pub time: f64,
+    /// Time at the start of the current step.
+    pub previous: f64,
+}
+
+impl Clock {
+    /// Length of the current step.
+    #[must_use]
+    pub fn dt(&self) -> f64 {
+        self.time - self.previous
+    }
+}
+
+/// Material and mass bookkeeping from the scenario.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct MaterialParams {
+    /// Mass density shared by all grains.
+    pub density: f64,
+    /// Which mass weights a grain's share of a separation.
+    pub weighting: MassWeighting,
+}
+
+/// The implicit relaxation's settings.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct RelaxationParams(pub RelaxParams);
+
+/// The explicit contact force's settings.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct ContactForceParams(pub SpringDashpot);
+
+/// Logging cadence.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct LogParams {
+    /// Record a row every this many steps (and after the last step).
+    pub every: u64,
+    /// Record per-grain columns for the first this many grains (small scenes only).
+    pub tracked_grains: usize,
+}
+
+/// Every grain entity in canonical order (ascending [`GrainId`](crate::GrainId)); index `k`
+/// here is index `k` in every kernel slice of the step.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct GrainTable {
+    /// The grains, in id order.
+    pub entities: Vec<Entity>,
+}
+
+/// The contact candidates of this step (indices into [`GrainTable::entities`]).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Contacts(pub ContactList);
+
+/// Reusable kernel buffers, so a step allocates nothing once warm.
+#[derive(Resource, Debug)]
+pub struct KernelBuffers<V: Vector> {
+    /// Positions gathered for a kernel.
+    pub positions: Vec<V>,
+    /// Each grain's total relaxation move this step.
+    pub displacements: Vec<V>,
+    /// Velocities gathered for a kernel.
+    pub velocities: Vec<V>,
+    /// Forces computed by a kernel.
+    pub forces: Vec<V>,
+    /// Per-pair forces.
+    pub pair_forces: Vec<V>,
+    /// Radii gathered for a kernel.
+    pub radii: Vec<f64>,
+    /// Masses gathered for a kernel.
+    pub masses: Vec<f64>,
+    /// The relaxation's own buffers.
+    pub relaxer: Relaxer<V>,
+}
+
+impl<V: Vector> Default for KernelBuffers<V> {
+    fn default() -> Self {
+        Self {
+            positions: Vec::new(),
+            displacements: Vec::new(),
+            velocities: Vec::new(),
+            forces: Vec::new(),
+            pair_forces: Vec::new(),
+            radii: Vec::new(),
+            masses: Vec::new(),
+            relaxer: Relaxer::new(),
+        }
+    }
+}
+
+/// What this step's relaxation did.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct RelaxationStats {
+    /// Sweeps this step.
+    pub iterations: u32,
+    /// Sweeps over the whole run.
+    pub total_iterations: u64,
+    /// Largest overlap left after the relaxation.
+    pub max_overlap: f64,
+    /// Ids of the pair with that overlap.
+    pub worst_pair: Option<[u64; 2]>,
+    /// Whether the tolerance was reached; when false the step is not completed.
+    pub converged: bool,
+}
+
+/// The state's invariants after the last completed step.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct StepStats<V: Vector> {
+    /// Grains present.
+    pub grains: usize,
+    /// Total mass.
+    pub mass: f64,
+    /// Centre of mass.
+    pub centre_of_mass: V,
+    /// Total momentum: induced (`Σ RelaxationMass × InducedVelocity`) plus integrated
+    /// (`Σ Mass × Velocity`).
+    pub momentum: V,
+    /// Largest overlap over the contact candidates.
+    pub max_overlap: f64,
+}
+
+impl<V: Vector> Default for StepStats<V> {
+    fn default() -> Self {
+        Self {
+            grains: 0,
+            mass: 0.0,
+            centre_of_mass: V::ZERO,
+            momentum: V::ZERO,
+            max_overlap: 0.0,
+        }
+    }
+}
+
+/// One grain's columns in a series row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackedGrain<V: Vector> {
+    /// Radius.
+    pub radius: f64,
+    /// Position.
+    pub position: V,
+    /// Induced (relaxation) velocity.
+    pub induced_velocity: V,
+    /// Integrated velocity.
+    pub velocity: V,
+}
+
+/// One logged step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeriesRow<V: Vector> {
+    /// Step number.
+    pub step: u64,
+    /// Time.
+    pub time: f64,
+    /// Invariants.
+    pub stats: StepStats<V>,
+    /// Relaxation sweeps this step.
+    pub iterations: u32,
+    /// The tracked grains, in id order.
+    pub tracked: Vec<TrackedGrain<V>>,
+}
+
+/// Rows logged since the caller last drained them.
+#[derive(Resource, Debug)]
+pub struct SeriesBuffer<V: Vector> {
+    /// Pending rows, oldest first.
+    pub rows: Vec<SeriesRow<V>>,
+}
+
+impl<V: Vector> Default for SeriesBuffer<V> {
+    fn default() -> Self {
+        Self { rows: Vec::new() }
+    }
+}

@@ -1,0 +1,143 @@
+//! The ordered stages of a step, and the plan that decides which systems a scene gets.
+
+use bevy_ecs::prelude::*;
+use colony_kernel::Vector;
+use colony_scenario::Scenario;
+
+use crate::systems::*;
+
+/// The stages of one time step, chained in this order. Each owns one part of the state.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum StepSystems {
+    /// Advances the clock and snapshots the state the step starts from.
+    Clock,
+    /// Spawns buds on mature grains (through `Commands`, applied before growth).
+    Bud,
+    /// Sets radii and masses from the growth law at the step's end.
+    Grow,
+    /// Finds the contact candidates for the relaxation, the forces and the overlap statistics.
+    DetectContacts,
+    /// The implicit step: moves grains apart until every overlap is under tolerance.
+    Relax,
+    /// The explicit step (forces, then integration); runs only if the relaxation converged.
+    Integrate,
+    /// Measures the invariants and records a series row; runs only if the relaxation converged.
+    Log,
+}
+
+impl StepSystems {
+    /// Every stage, in execution order.
+    pub const ALL: [Self; 7] = [
+        Self::Clock,
+        Self::Bud,
+        Self::Grow,
+        Self::DetectContacts,
+        Self::Relax,
+        Self::Integrate,
+        Self::Log,
+    ];
+}
+
+/// Which systems a scene needs: read off the scenario, and the single source of truth for both
+/// the schedule that runs and the plan that `colony plan` prints.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Plan {
+    /// Some grain has a growth law.
+    pub growth: bool,
+    /// The scenario has a `relaxation` block.
+    pub relaxation: bool,
+    /// The scenario has a `contact_force` block.
+    pub contact_force: bool,
+    /// Some grain starts with a non-zero velocity (and there is no force to integrate).
+    pub drift: bool,
+}
+
+impl Plan {
+    /// The plan for `scenario`.
+    #[must_use]
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        let moving = scenario.grains.iter().any(|g| {
+            g.velocity
+                .as_ref()
+                .is_some_and(|v| v.iter().any(|&c| c != 0.0))
+        });
+        Self {
+            growth: scenario.grains.iter().any(|g| g.growth.is_some()),
+            relaxation: scenario.relaxation.is_some(),
+            contact_force: scenario.contact_force.is_some(),
+            drift: moving && scenario.contact_force.is_none(),
+        }
+    }
+
+    /// The systems of each stage, by name, in order; stages without systems are empty.
+    #[must_use]
+    pub fn stages(&self) -> Vec<(StepSystems, Vec<&'static str>)> {
+        StepSystems::ALL
+            .iter()
+            .map(|&stage| {
+                let systems: Vec<&'static str> = match stage {
+                    StepSystems::Clock => vec!["advance_clock"],
+                    StepSystems::Bud => vec![],
+                    StepSystems::Grow => self.growth.then_some("grow_grains").into_iter().collect(),
+                    StepSystems::DetectContacts => vec!["detect_contacts (all pairs)"],
+                    StepSystems::Relax => self
+                        .relaxation
+                        .then_some("relax_overlaps")
+                        .into_iter()
+                        .collect(),
+                    StepSystems::Integrate => {
+                        if self.contact_force {
+                            vec!["compute_contact_forces", "integrate_motion"]
+                        } else if self.drift {
+                            vec!["drift_grains"]
+                        } else {
+                            vec![]
+                        }
+                    }
+                    StepSystems::Log => vec!["record_stats"],
+                };
+                (stage, systems)
+            })
+            .collect()
+    }
+
+    /// Builds the step schedule for dimension `V`.
+    #[must_use]
+    pub fn schedule<V: Vector>(&self) -> Schedule {
+        let mut schedule = Schedule::default();
+        schedule.configure_sets(
+            (
+                StepSystems::Clock,
+                StepSystems::Bud,
+                StepSystems::Grow,
+                StepSystems::DetectContacts,
+                StepSystems::Relax,
+                StepSystems::Integrate,
+                StepSystems::Log,
+            )
+                .chain(),
+        );
+        schedule.configure_sets(
+            (StepSystems::Integrate, StepSystems::Log).run_if(relaxation_converged),
+        );
+        schedule.add_systems(advance_clock::<V>.in_set(StepSystems::Clock));
+        if self.growth {
+            schedule.add_systems(grow_grains::<V>.in_set(StepSystems::Grow));
+        }
+        schedule.add_systems(detect_contacts.in_set(StepSystems::DetectContacts));
+        if self.relaxation {
+            schedule.add_systems(relax_overlaps::<V>.in_set(StepSystems::Relax));
+        }
+        if self.contact_force {
+            schedule.add_systems(
+                (compute_contact_forces::<V>, integrate_motion::<V>)
+                    .chain()
+                    .in_set(StepSystems::Integrate),
+            );
+        } else if self.drift {
+            schedule.add_systems(drift_grains::<V>.in_set(StepSystems::Integrate));
+        }
+        schedule.add_systems(record_stats::<V>.in_set(StepSystems::Log));
+        schedule
+    }
+}

@@ -1,0 +1,401 @@
+//! A scenario turned into a world and a schedule, stepped to its end.
+
+use std::fmt;
+use std::marker::PhantomData;
+
+use bevy_ecs::prelude::*;
+use colony_kernel::forces::SpringDashpot;
+use colony_kernel::growth::GrowthLaw;
+use colony_kernel::relaxation::RelaxParams;
+use colony_kernel::{Vector, ball_mass};
+use colony_scenario::{MassWeighting, Scenario};
+
+use crate::components::*;
+use crate::resources::*;
+use crate::schedule::Plan;
+use crate::systems::{StepSnapshot, detect_contacts, record_stats};
+
+/// Scenes with at most this many grains, and no budding, log per-grain columns.
+pub const TRACKED_GRAINS_MAX: usize = 4;
+
+/// One grain's complete state, as written to `final.json`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GrainState<V: Vector> {
+    /// Stable id.
+    pub id: u64,
+    /// Mother's id.
+    pub parent: Option<u64>,
+    /// Generation.
+    pub generation: u32,
+    /// Centre.
+    pub position: V,
+    /// Integrated velocity.
+    pub velocity: V,
+    /// Last step's induced (relaxation) velocity.
+    pub induced_velocity: V,
+    /// Radius.
+    pub radius: f64,
+    /// Mass.
+    pub mass: f64,
+    /// Growth law, if the grain grows.
+    pub growth: Option<GrowthLaw>,
+}
+
+/// Why a step could not be completed. The state before the step is kept
+/// ([`Simulation::last_good_grains`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepFailure {
+    /// The relaxation did not reach its tolerance within its sweep cap.
+    NotConverged {
+        /// The step that failed (1-based).
+        step: u64,
+        /// Time at the end of that step.
+        time: f64,
+        /// Sweeps done.
+        iterations: u32,
+        /// Largest overlap left.
+        max_overlap: f64,
+        /// Ids of the pair with that overlap.
+        worst_pair: Option<[u64; 2]>,
+        /// The tolerance asked for.
+        tolerance: f64,
+    },
+    /// A position or velocity stopped being finite.
+    NonFinite {
+        /// The step that failed (1-based).
+        step: u64,
+        /// Time at the end of that step.
+        time: f64,
+        /// The first grain (in id order) with a non-finite value.
+        grain: u64,
+        /// Which quantity.
+        quantity: &'static str,
+    },
+}
+
+impl fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotConverged {
+                step,
+                time,
+                iterations,
+                max_overlap,
+                worst_pair,
+                tolerance,
+            } => {
+                write!(
+                    f,
+                    "relaxation did not converge at step {step} (t = {time}): after {iterations} \
+                     sweeps the largest overlap is {max_overlap:e} > tolerance {tolerance:e}"
+                )?;
+                if let Some([i, j]) = worst_pair {
+                    write!(f, ", between grains {i} and {j}")?;
+                }
+                write!(
+                    f,
+                    "; raise relaxation.max_iterations or the tolerance, or lower time.dt"
+                )
+            }
+            Self::NonFinite {
+                step,
+                time,
+                grain,
+                quantity,
+            } => write!(
+                f,
+                "non-finite {quantity} of grain {grain} at step {step} (t = {time}): the explicit \
+                 step is unstable; lower time.dt"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for StepFailure {}
+
+/// A scenario that does not fit this simulation.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SetupError(pub String);
+
+impl fmt::Display for SetupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SetupError {}
+
+/// A running scenario: a world of grain entities and the schedule of one step.
+pub struct Simulation<V: Vector> {
+    world: World,
+    schedule: Schedule,
+    plan: Plan,
+    _dimension: PhantomData<V>,
+}
+
+impl<V: Vector> Simulation<V> {
+    /// Builds the world and schedule of a validated scenario.
+    ///
+    /// # Errors
+    /// A [`SetupError`] if the scenario's dimension is not `V`'s.
+    pub fn new(scenario: &Scenario) -> Result<Self, SetupError> {
+        if scenario.dimension as usize != V::DIM {
+            return Err(SetupError(format!(
+                "a {}-D scenario cannot run in a {}-D simulation",
+                scenario.dimension,
+                V::DIM
+            )));
+        }
+        let plan = Plan::for_scenario(scenario);
+        let mut world = World::new();
+        let t0 = scenario.time.t_start;
+        let weighting = scenario
+            .relaxation
+            .as_ref()
+            .map_or(MassWeighting::EndOfStep, |r| r.mass_weighting);
+        world.insert_resource(TimeParams {
+            dt: scenario.time.dt,
+            t_start: t0,
+            t_end: scenario.time.t_end,
+            steps: scenario.steps(),
+        });
+        world.insert_resource(Clock {
+            step: 0,
+            time: t0,
+            previous: t0,
+        });
+        world.insert_resource(MaterialParams {
+            density: scenario.density,
+            weighting,
+        });
+        if let Some(r) = &scenario.relaxation {
+            world.insert_resource(RelaxationParams(RelaxParams {
+                tolerance: r.tolerance,
+                max_iterations: r.max_iterations,
+                factor: r.factor,
+            }));
+        }
+        if let Some(c) = &scenario.contact_force {
+            world.insert_resource(ContactForceParams(SpringDashpot {
+                stiffness: c.stiffness,
+                damping: c.damping,
+            }));
+        }
+        world.insert_resource(LogParams {
+            every: scenario.output.every(),
+            tracked_grains: if scenario.grains.len() <= TRACKED_GRAINS_MAX {
+                scenario.grains.len()
+            } else {
+                0
+            },
+        });
+        world.insert_resource(RelaxationStats {
+            converged: true,
+            ..RelaxationStats::default()
+        });
+        world.insert_resource(Contacts::default());
+        world.insert_resource(KernelBuffers::<V>::default());
+        world.insert_resource(StepStats::<V>::default());
+        world.insert_resource(SeriesBuffer::<V>::default());
+        world.insert_resource(StepSnapshot::<V>::default());
+
+        let mut spawned: Vec<(u64, Entity)> = Vec::with_capacity(scenario.grains.len());
+        for (spec, id) in scenario.grains.iter().zip(scenario.grain_ids()) {
+            let position = V::try_from_slice(&spec.position).ok_or_else(|| {
+                SetupError(format!("grain {id}: position of the wrong dimension"))
+            })?;
+            let velocity = match &spec.velocity {
+                Some(v) => V::try_from_slice(v).ok_or_else(|| {
+                    SetupError(format!("grain {id}: velocity of the wrong dimension"))
+                })?,
+                None => V::ZERO,
+            };
+            let mass = ball_mass::<V>(spec.radius, scenario.density);
+            let mut entity = world.spawn((
+                Grain,
+                GrainId(id),
+                Lineage {
+                    parent: spec.parent,
+                    generation: spec.generation,
+                },
+                Position(position),
+                Velocity(velocity),
+                InducedVelocity(V::ZERO),
+                Radius(spec.radius),
+                Mass(mass),
+                RelaxationMass(mass),
+            ));
+            if let Some(g) = &spec.growth {
+                entity.insert(Growth(g.law(spec.radius)));
+            }
+            if plan.contact_force {
+                entity.insert(Force(V::ZERO));
+            }
+            spawned.push((id, entity.id()));
+        }
+        spawned.sort_unstable_by_key(|&(id, _)| id);
+        world.insert_resource(GrainTable {
+            entities: spawned.into_iter().map(|(_, e)| e).collect(),
+        });
+
+        // Log the initial state as step 0.
+        let mut initial = Schedule::default();
+        initial.add_systems((detect_contacts, record_stats::<V>).chain());
+        initial.run(&mut world);
+
+        let schedule = plan.schedule::<V>();
+        Ok(Self {
+            world,
+            schedule,
+            plan,
+            _dimension: PhantomData,
+        })
+    }
+
+    /// Which systems this scene runs.
+    #[must_use]
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The clock.
+    #[must_use]
+    pub fn clock(&self) -> Clock {
+        *self.world.resource::<Clock>()
+    }
+
+    /// Whether the last step has been taken.
+    #[must_use]
+    pub fn is_finished(&self) -> bool {
+        self.clock().step >= self.world.resource::<TimeParams>().steps
+    }
+
+    /// Total number of steps of the run.
+    #[must_use]
+    pub fn steps(&self) -> u64 {
+        self.world.resource::<TimeParams>().steps
+    }
+
+    /// Runs one step.
+    ///
+    /// # Errors
+    /// A [`StepFailure`] if the relaxation did not converge or the state became non-finite;
+    /// the simulation must not be stepped again after that.
+    pub fn step(&mut self) -> Result<(), StepFailure> {
+        self.schedule.run(&mut self.world);
+        let clock = self.clock();
+        let relax = *self.world.resource::<RelaxationStats>();
+        if !relax.converged {
+            let tolerance = self.world.resource::<RelaxationParams>().0.tolerance;
+            return Err(StepFailure::NotConverged {
+                step: clock.step,
+                time: clock.time,
+                iterations: relax.iterations,
+                max_overlap: relax.max_overlap,
+                worst_pair: relax.worst_pair,
+                tolerance,
+            });
+        }
+        let stats = *self.world.resource::<StepStats<V>>();
+        if !(stats.centre_of_mass.is_finite() && stats.momentum.is_finite()) {
+            let (grain, quantity) = self
+                .grains()
+                .iter()
+                .find_map(|g| {
+                    if !g.position.is_finite() {
+                        Some((g.id, "position"))
+                    } else if !g.velocity.is_finite() {
+                        Some((g.id, "velocity"))
+                    } else {
+                        None
+                    }
+                })
+                .unwrap_or((u64::MAX, "state"));
+            return Err(StepFailure::NonFinite {
+                step: clock.step,
+                time: clock.time,
+                grain,
+                quantity,
+            });
+        }
+        Ok(())
+    }
+
+    /// Series rows logged since the last call.
+    pub fn drain_series(&mut self) -> Vec<SeriesRow<V>> {
+        std::mem::take(&mut self.world.resource_mut::<SeriesBuffer<V>>().rows)
+    }
+
+    /// Invariants after the last completed step.
+    #[must_use]
+    pub fn stats(&self) -> StepStats<V> {
+        *self.world.resource::<StepStats<V>>()
+    }
+
+    /// The relaxation's statistics.
+    #[must_use]
+    pub fn relaxation_stats(&self) -> RelaxationStats {
+        *self.world.resource::<RelaxationStats>()
+    }
+
+    /// Every grain, in id order.
+    #[must_use]
+    pub fn grains(&self) -> Vec<GrainState<V>> {
+        let table = self.world.resource::<GrainTable>();
+        table
+            .entities
+            .iter()
+            .map(|&e| self.grain_state(e))
+            .collect()
+    }
+
+    /// The state at the start of the last step taken: after a [`StepFailure`], the last good
+    /// state (grains as they were, radii and masses at that step's start time).
+    #[must_use]
+    pub fn last_good_grains(&self) -> Vec<GrainState<V>> {
+        let snapshot = self.world.resource::<StepSnapshot<V>>();
+        let t = self.clock().previous;
+        let density = self.world.resource::<MaterialParams>().density;
+        let table = self.world.resource::<GrainTable>();
+        table
+            .entities
+            .iter()
+            .take(snapshot.positions.len())
+            .enumerate()
+            .map(|(k, &e)| {
+                let mut g = self.grain_state(e);
+                g.position = snapshot.positions[k];
+                g.velocity = snapshot.velocities[k];
+                g.induced_velocity = V::ZERO;
+                if let Some(law) = g.growth {
+                    g.radius = law.radius_at(t);
+                    g.mass = ball_mass::<V>(g.radius, density);
+                }
+                g
+            })
+            .collect()
+    }
+
+    fn grain_state(&self, e: Entity) -> GrainState<V> {
+        let w = &self.world;
+        let id = w.get::<GrainId>(e).expect("grain").0;
+        let lineage = w.get::<Lineage>(e).expect("grain");
+        GrainState {
+            id,
+            parent: lineage.parent,
+            generation: lineage.generation,
+            position: w.get::<Position<V>>(e).expect("grain").0,
+            velocity: w.get::<Velocity<V>>(e).expect("grain").0,
+            induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0,
+            radius: w.get::<Radius>(e).expect("grain").0,
+            mass: w.get::<Mass>(e).expect("grain").0,
+            growth: w.get::<Growth>(e).map(|g| g.0),
+        }
+    }
+
+    /// The world, read-only (for inspection and tests).
+    #[must_use]
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+}

@@ -1,0 +1,326 @@
+//! The systems of a step. Each gathers what one kernel needs in [`GrainTable`] order, calls that
+//! kernel, and scatters the result back; none holds numerical logic of its own.
+
+use bevy_ecs::prelude::*;
+use colony_kernel::geometry::{ContactList, max_overlap};
+use colony_kernel::integrate;
+use colony_kernel::{Vector, ball_mass};
+use colony_scenario::MassWeighting;
+
+use crate::components::*;
+use crate::resources::*;
+
+/// Snapshot of the state at the start of the step: what `last_good.json` is made of when the
+/// step fails.
+#[derive(Resource, Debug)]
+pub struct StepSnapshot<V: Vector> {
+    /// Positions at the start of the step, in table order.
+    pub positions: Vec<V>,
+    /// Velocities at the start of the step, in table order.
+    pub velocities: Vec<V>,
+}
+
+impl<V: Vector> Default for StepSnapshot<V> {
+    fn default() -> Self {
+        Self {
+            positions: Vec::new(),
+            velocities: Vec::new(),
+        }
+    }
+}
+
+/// Advances [`Clock`] by one step and snapshots the state the step starts from.
+pub fn advance_clock<V: Vector>(
+    params: Res<TimeParams>,
+    mut clock: ResMut<Clock>,
+    table: Res<GrainTable>,
+    mut snapshot: ResMut<StepSnapshot<V>>,
+    grains: Query<(&Position<V>, &Velocity<V>), With<Grain>>,
+) {
+    clock.previous = clock.time;
+    clock.step += 1;
+    clock.time = params.time_at(clock.step);
+    let snapshot = &mut *snapshot;
+    snapshot.positions.clear();
+    snapshot.velocities.clear();
+    for &e in &table.entities {
+        let (x, v) = grains.get(e).expect("table entities are grains");
+        snapshot.positions.push(x.0);
+        snapshot.velocities.push(v.0);
+    }
+}
+
+/// Sets every growing grain's radius, mass and relaxation mass from its growth law at the
+/// step's end (and, for midpoint weighting, at its middle).
+pub fn grow_grains<V: Vector>(
+    clock: Res<Clock>,
+    material: Res<MaterialParams>,
+    mut grains: Query<(&Growth, &mut Radius, &mut Mass, &mut RelaxationMass), With<Grain>>,
+) {
+    let (t, mid) = (clock.time, 0.5 * (clock.previous + clock.time));
+    let density = material.density;
+    for (growth, mut radius, mut mass, mut weight) in &mut grains {
+        radius.0 = growth.0.radius_at(t);
+        mass.0 = ball_mass::<V>(radius.0, density);
+        weight.0 = match material.weighting {
+            MassWeighting::EndOfStep => mass.0,
+            MassWeighting::Midpoint => ball_mass::<V>(growth.0.radius_at(mid), density),
+        };
+    }
+}
+
+/// All-pairs contact candidates: they depend only on the grain count, so the table is rebuilt
+/// only when that changes.
+pub fn detect_contacts(table: Res<GrainTable>, mut contacts: ResMut<Contacts>) {
+    let n = table.entities.len();
+    if contacts.0.grains() != n || (n > 0 && contacts.0.incidence.offsets.is_empty()) {
+        contacts.0 = ContactList::all_pairs(n);
+    }
+}
+
+/// The implicit step: relaxes every overlap to tolerance. Positions and induced velocities are
+/// written back only if it converged; otherwise [`RelaxationStats::converged`] is false and the
+/// integration and logging stages do not run.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system names each resource it touches"
+)]
+pub fn relax_overlaps<V: Vector>(
+    clock: Res<Clock>,
+    params: Res<RelaxationParams>,
+    table: Res<GrainTable>,
+    contacts: Res<Contacts>,
+    mut buffers: ResMut<KernelBuffers<V>>,
+    mut stats: ResMut<RelaxationStats>,
+    ids: Query<&GrainId>,
+    mut grains: Query<
+        (
+            &mut Position<V>,
+            &Radius,
+            &RelaxationMass,
+            &mut InducedVelocity<V>,
+        ),
+        With<Grain>,
+    >,
+) {
+    let b = &mut *buffers;
+    b.positions.clear();
+    b.radii.clear();
+    b.masses.clear();
+    for &e in &table.entities {
+        let (x, r, m, _) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.radii.push(r.0);
+        b.masses.push(m.0);
+    }
+    b.displacements.clear();
+    b.displacements.resize(b.positions.len(), V::ZERO);
+    let report = b.relaxer.relax(
+        &mut b.positions,
+        &mut b.displacements,
+        &b.radii,
+        &b.masses,
+        &contacts.0,
+        &params.0,
+    );
+    stats.iterations = report.iterations;
+    stats.total_iterations += u64::from(report.iterations);
+    stats.max_overlap = report.max_overlap;
+    stats.converged = report.converged;
+    stats.worst_pair = report.worst_pair.map(|[i, j]| {
+        let id = |k: u32| {
+            ids.get(table.entities[k as usize])
+                .map_or(u64::MAX, |g| g.0)
+        };
+        [id(i), id(j)]
+    });
+    if !report.converged {
+        return;
+    }
+    let inv_dt = 1.0 / clock.dt();
+    for (k, &e) in table.entities.iter().enumerate() {
+        let (mut x, _, _, mut u) = grains.get_mut(e).expect("table entities are grains");
+        x.0 = b.positions[k];
+        u.0 = b.displacements[k] * inv_dt;
+    }
+}
+
+/// Linear spring-dashpot contact forces into [`Force`].
+pub fn compute_contact_forces<V: Vector>(
+    params: Res<ContactForceParams>,
+    table: Res<GrainTable>,
+    contacts: Res<Contacts>,
+    mut buffers: ResMut<KernelBuffers<V>>,
+    mut grains: Query<(&Position<V>, &Velocity<V>, &Radius, &mut Force<V>), With<Grain>>,
+) {
+    let b = &mut *buffers;
+    b.positions.clear();
+    b.velocities.clear();
+    b.radii.clear();
+    for &e in &table.entities {
+        let (x, v, r, _) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.velocities.push(v.0);
+        b.radii.push(r.0);
+    }
+    b.forces.clear();
+    b.forces.resize(b.positions.len(), V::ZERO);
+    params.0.forces(
+        &b.positions,
+        &b.velocities,
+        &b.radii,
+        &contacts.0,
+        &mut b.pair_forces,
+        &mut b.forces,
+    );
+    for (k, &e) in table.entities.iter().enumerate() {
+        grains.get_mut(e).expect("table entities are grains").3.0 = b.forces[k];
+    }
+}
+
+/// Symplectic Euler on [`Force`]: velocities, then positions.
+pub fn integrate_motion<V: Vector>(
+    clock: Res<Clock>,
+    table: Res<GrainTable>,
+    mut buffers: ResMut<KernelBuffers<V>>,
+    mut grains: Query<(&mut Position<V>, &mut Velocity<V>, &Force<V>, &Mass), With<Grain>>,
+) {
+    let b = &mut *buffers;
+    b.positions.clear();
+    b.velocities.clear();
+    b.forces.clear();
+    b.masses.clear();
+    for &e in &table.entities {
+        let (x, v, f, m) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.velocities.push(v.0);
+        b.forces.push(f.0);
+        b.masses.push(m.0);
+    }
+    integrate::symplectic_euler(
+        &mut b.positions,
+        &mut b.velocities,
+        &b.forces,
+        &b.masses,
+        clock.dt(),
+    );
+    for (k, &e) in table.entities.iter().enumerate() {
+        let (mut x, mut v, _, _) = grains.get_mut(e).expect("table entities are grains");
+        x.0 = b.positions[k];
+        v.0 = b.velocities[k];
+    }
+}
+
+/// Free flight `x ← x + dt v` for scenes with initial velocities and no force.
+pub fn drift_grains<V: Vector>(
+    clock: Res<Clock>,
+    mut grains: Query<(&mut Position<V>, &Velocity<V>), With<Grain>>,
+) {
+    let dt = clock.dt();
+    for (mut x, v) in &mut grains {
+        x.0 += v.0 * dt;
+    }
+}
+
+/// Computes the invariants ([`StepStats`]) and, on logging steps, appends a [`SeriesRow`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system names each resource it touches"
+)]
+pub fn record_stats<V: Vector>(
+    clock: Res<Clock>,
+    time: Res<TimeParams>,
+    log: Res<LogParams>,
+    table: Res<GrainTable>,
+    contacts: Res<Contacts>,
+    relaxation: Res<RelaxationStats>,
+    mut buffers: ResMut<KernelBuffers<V>>,
+    mut stats: ResMut<StepStats<V>>,
+    mut series: ResMut<SeriesBuffer<V>>,
+    grains: Query<
+        (
+            &Position<V>,
+            &Velocity<V>,
+            &InducedVelocity<V>,
+            &Radius,
+            &Mass,
+            &RelaxationMass,
+        ),
+        With<Grain>,
+    >,
+) {
+    *stats = measure_stats(&table, &contacts, &mut buffers, &grains);
+    if clock.step.is_multiple_of(log.every) || clock.step >= time.steps {
+        let tracked = table
+            .entities
+            .iter()
+            .take(log.tracked_grains)
+            .map(|&e| {
+                let (x, v, u, r, _, _) = grains.get(e).expect("table entities are grains");
+                TrackedGrain {
+                    radius: r.0,
+                    position: x.0,
+                    induced_velocity: u.0,
+                    velocity: v.0,
+                }
+            })
+            .collect();
+        series.rows.push(SeriesRow {
+            step: clock.step,
+            time: clock.time,
+            stats: *stats,
+            iterations: relaxation.iterations,
+            tracked,
+        });
+    }
+}
+
+/// The invariants of the current state.
+pub fn measure_stats<V: Vector>(
+    table: &GrainTable,
+    contacts: &Contacts,
+    buffers: &mut KernelBuffers<V>,
+    grains: &Query<
+        (
+            &Position<V>,
+            &Velocity<V>,
+            &InducedVelocity<V>,
+            &Radius,
+            &Mass,
+            &RelaxationMass,
+        ),
+        With<Grain>,
+    >,
+) -> StepStats<V> {
+    let b = buffers;
+    b.positions.clear();
+    b.radii.clear();
+    let (mut mass, mut first_moment, mut momentum) = (0.0, V::ZERO, V::ZERO);
+    for &e in &table.entities {
+        let (x, v, u, r, m, w) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.radii.push(r.0);
+        mass += m.0;
+        first_moment += x.0 * m.0;
+        momentum += v.0 * m.0 + u.0 * w.0;
+    }
+    let centre_of_mass = if mass > 0.0 {
+        first_moment * (1.0 / mass)
+    } else {
+        V::ZERO
+    };
+    let (max_overlap, _) = max_overlap(&b.positions, &b.radii, &contacts.0.pairs);
+    StepStats {
+        grains: table.entities.len(),
+        mass,
+        centre_of_mass,
+        momentum,
+        max_overlap,
+    }
+}
+
+/// Run condition of the integration and logging stages: the relaxation reached tolerance.
+#[must_use]
+pub fn relaxation_converged(stats: Res<RelaxationStats>) -> bool {
+    stats.converged
+}

@@ -1,0 +1,219 @@
+//! Range and consistency checks, run after parsing. Each failure is `(json path, message)`.
+
+use std::collections::HashSet;
+
+use crate::Scenario;
+
+type Check = Result<(), (String, String)>;
+
+fn fail(path: impl Into<String>, message: impl Into<String>) -> Check {
+    Err((path.into(), message.into()))
+}
+
+fn finite(path: &str, value: f64) -> Check {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        fail(path, format!("expected a finite number, found {value}"))
+    }
+}
+
+fn vector(path: &str, v: &[f64], dimension: u32) -> Check {
+    if v.len() != dimension as usize {
+        return fail(
+            path,
+            format!(
+                "expected a vector of {dimension} components (the scenario's dimension), found {}",
+                v.len()
+            ),
+        );
+    }
+    for (k, &x) in v.iter().enumerate() {
+        finite(&format!("{path}[{k}]"), x)?;
+    }
+    Ok(())
+}
+
+fn ball_volume(dimension: u32, r: f64) -> f64 {
+    if dimension == 2 {
+        std::f64::consts::PI * r * r
+    } else {
+        4.0 / 3.0 * std::f64::consts::PI * r * r * r
+    }
+}
+
+impl Scenario {
+    /// Checks every value's range and the consistency between values.
+    ///
+    /// # Errors
+    /// The JSON path of the first offending value and what is wrong with it.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        if self.dimension != 2 && self.dimension != 3 {
+            return fail(
+                "dimension",
+                format!(
+                    "expected 2 (discs) or 3 (spheres), found {}",
+                    self.dimension
+                ),
+            );
+        }
+        let t = &self.time;
+        finite("time.dt", t.dt)?;
+        if t.dt <= 0.0 {
+            return fail(
+                "time.dt",
+                format!("the time step must be positive, found {}", t.dt),
+            );
+        }
+        finite("time.t_start", t.t_start)?;
+        finite("time.t_end", t.t_end)?;
+        if t.t_end <= t.t_start {
+            return fail(
+                "time.t_end",
+                format!(
+                    "the end time must come after the start time {}, found {}",
+                    t.t_start, t.t_end
+                ),
+            );
+        }
+        finite("density", self.density)?;
+        if self.density <= 0.0 {
+            return fail(
+                "density",
+                format!("the density must be positive, found {}", self.density),
+            );
+        }
+        if self.grains.is_empty() {
+            return fail("grains", "expected at least one grain");
+        }
+        let mut seen = HashSet::new();
+        for (k, (g, id)) in self.grains.iter().zip(self.grain_ids()).enumerate() {
+            let at = format!("grains[{k}]");
+            if !seen.insert(id) {
+                return fail(
+                    format!("{at}.id"),
+                    format!(
+                        "the id {id} is already taken by an earlier grain (ids default to the index)"
+                    ),
+                );
+            }
+            vector(&format!("{at}.position"), &g.position, self.dimension)?;
+            if let Some(v) = &g.velocity {
+                vector(&format!("{at}.velocity"), v, self.dimension)?;
+            }
+            finite(&format!("{at}.radius"), g.radius)?;
+            if g.radius < 0.0 {
+                return fail(
+                    format!("{at}.radius"),
+                    format!("a radius cannot be negative, found {}", g.radius),
+                );
+            }
+            if let Some(m) = g.mass {
+                let expected = self.density * ball_volume(self.dimension, g.radius);
+                if !m.is_finite() || (m - expected).abs() > 1e-9 * expected.max(f64::MIN_POSITIVE) {
+                    return fail(
+                        format!("{at}.mass"),
+                        format!(
+                            "the mass must equal density × volume(radius) = {expected}, found {m} \
+                             (omit it: it is derived)"
+                        ),
+                    );
+                }
+            }
+            if let Some(growth) = &g.growth {
+                let gp = format!("{at}.growth");
+                finite(&format!("{gp}.birth_time"), growth.birth_time)?;
+                finite(&format!("{gp}.mature_time"), growth.mature_time)?;
+                if growth.mature_time < 0.0 {
+                    return fail(
+                        format!("{gp}.mature_time"),
+                        format!(
+                            "the growth duration cannot be negative, found {}",
+                            growth.mature_time
+                        ),
+                    );
+                }
+                let r0 = growth.initial_radius.unwrap_or(g.radius);
+                finite(&format!("{gp}.initial_radius"), r0)?;
+                if r0 < 0.0 {
+                    return fail(
+                        format!("{gp}.initial_radius"),
+                        format!("a radius cannot be negative, found {r0}"),
+                    );
+                }
+                finite(&format!("{gp}.max_radius"), growth.max_radius)?;
+                if growth.max_radius < r0 {
+                    return fail(
+                        format!("{gp}.max_radius"),
+                        format!(
+                            "the final radius must be at least the initial radius {r0}, found {}",
+                            growth.max_radius
+                        ),
+                    );
+                }
+                let law = growth.law(g.radius);
+                let expected = law.radius_at(t.t_start);
+                if (expected - g.radius).abs() > 1e-12 * expected.max(1.0) {
+                    return fail(
+                        format!("{at}.radius"),
+                        format!(
+                            "the growth law gives radius {expected} at the start time {}, found {}",
+                            t.t_start, g.radius
+                        ),
+                    );
+                }
+            }
+        }
+        if let Some(r) = &self.relaxation {
+            finite("relaxation.tolerance", r.tolerance)?;
+            if r.tolerance <= 0.0 {
+                return fail(
+                    "relaxation.tolerance",
+                    format!(
+                        "the overlap tolerance must be positive, found {}",
+                        r.tolerance
+                    ),
+                );
+            }
+            if r.max_iterations == 0 {
+                return fail(
+                    "relaxation.max_iterations",
+                    "expected at least 1 sweep, found 0",
+                );
+            }
+            finite("relaxation.factor", r.factor)?;
+            if !(r.factor > 0.0 && r.factor < 2.0) {
+                return fail(
+                    "relaxation.factor",
+                    format!(
+                        "the relaxation factor must lie in (0, 2) for the sweeps to converge, found {}",
+                        r.factor
+                    ),
+                );
+            }
+        }
+        if let Some(c) = &self.contact_force {
+            finite("contact_force.stiffness", c.stiffness)?;
+            if c.stiffness <= 0.0 {
+                return fail(
+                    "contact_force.stiffness",
+                    format!("the stiffness must be positive, found {}", c.stiffness),
+                );
+            }
+            finite("contact_force.damping", c.damping)?;
+            if c.damping < 0.0 {
+                return fail(
+                    "contact_force.damping",
+                    format!("the damping cannot be negative, found {}", c.damping),
+                );
+            }
+        }
+        if self.output.every == Some(0) {
+            return fail(
+                "output.every",
+                "expected a positive number of steps, found 0",
+            );
+        }
+        Ok(())
+    }
+}
