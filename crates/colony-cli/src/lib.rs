@@ -57,7 +57,7 @@ pub enum Command {
     Run {
         /// The scenario file.
         scenario: PathBuf,
-        /// Output directory (default: the scenario's output.dir, else out/<name>).
+        /// Output directory (default: the scenario's `output.dir`, else `out/<name>`).
         #[arg(long)]
         out: Option<PathBuf>,
     },

@@ -310,3 +310,87 @@ mod tests {
         assert_eq!(p, -DVec2::X);
     }
 }
+
+#[cfg(test)]
+mod parity {
+    //! The parallel path (above `MIN_PARALLEL_LEN` pairs) gives bit-identical results on one
+    //! thread and on two.
+    use super::*;
+    use crate::geometry::{ContactList, overlapping_pairs_brute_force};
+    use crate::math::DVec2;
+
+    /// A deterministic jammed cluster: `n` discs on a jittered lattice closer than contact.
+    fn cluster(n: usize) -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+        let side = (n as f64).sqrt().ceil() as usize;
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut x = Vec::with_capacity(n);
+        let mut r = Vec::with_capacity(n);
+        for k in 0..n {
+            let (i, j) = ((k % side) as f64, (k / side) as f64);
+            x.push(DVec2::new(1.6 * i + 0.3 * next(), 1.6 * j + 0.3 * next()));
+            r.push(0.9 + 0.4 * next());
+        }
+        let m = r
+            .iter()
+            .map(|&r| crate::ball_mass::<DVec2>(r, 1.0))
+            .collect();
+        (x, r, m)
+    }
+
+    fn relax_on(
+        threads: usize,
+        x0: &[DVec2],
+        r: &[f64],
+        m: &[f64],
+    ) -> (Vec<DVec2>, Vec<DVec2>, RelaxReport) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let contacts = ContactList::new(x0.len(), overlapping_pairs_brute_force(x0, r));
+            assert!(
+                contacts.pairs.len() > 2 * MIN_PARALLEL_LEN,
+                "exercise the parallel path"
+            );
+            let mut x = x0.to_vec();
+            let mut d = vec![DVec2::ZERO; x.len()];
+            let params = RelaxParams {
+                tolerance: 1e-9,
+                max_iterations: 200,
+                factor: 0.5,
+            };
+            let report = Relaxer::new().relax(&mut x, &mut d, r, m, &contacts, &params);
+            (x, d, report)
+        })
+    }
+
+    #[test]
+    fn one_and_two_threads_agree_bit_for_bit() {
+        let (x0, r, m) = cluster(5000);
+        let (x1, d1, rep1) = relax_on(1, &x0, &r, &m);
+        let (x2, d2, rep2) = relax_on(2, &x0, &r, &m);
+        assert_eq!(rep1, rep2);
+        assert!(rep1.iterations > 10, "a real multi-sweep relaxation");
+        let bits = |v: &[DVec2]| {
+            v.iter()
+                .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&x1), bits(&x2));
+        assert_eq!(bits(&d1), bits(&d2));
+        // Momentum of the induced motion cancels to round-off of the moves.
+        let p = momentum(&m, &d1);
+        let scale: f64 = m.iter().zip(&d1).map(|(m, d)| m * d.length()).sum();
+        assert!(
+            p.length() <= 1e-12 * scale,
+            "momentum {p:?} against scale {scale}"
+        );
+    }
+}

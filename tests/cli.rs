@@ -1,0 +1,278 @@
+//! The `colony` binary end to end: outputs, round trip, bad input, the failure contract and
+//! determinism across thread counts.
+
+mod common;
+
+use std::fs;
+
+use common::{colony, paper_text, repo, write};
+use serde_json::Value;
+
+fn json(path: &std::path::Path) -> Value {
+    serde_json::from_str(&fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn run_writes_every_output_with_the_documented_fields() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = repo("scenarios/paper_two_grains.json");
+    let out = tmp.path().join("o");
+    let o = colony(
+        tmp.path(),
+        &[
+            "run",
+            scen.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "summary.json",
+        "final.json",
+        "series.csv",
+        "colony.png",
+        "series.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["grains"], 2);
+    assert_eq!(s["steps"], 1000);
+    assert_eq!(s["time"], 1.0);
+    assert_eq!(s["converged"], true);
+    assert_eq!(
+        s["relaxation_iterations"], 250,
+        "one sweep per growing step"
+    );
+    assert!(s["wall_time_s"].as_f64().unwrap() >= 0.0);
+    assert!(s["max_overlap"].as_f64().unwrap() <= 1e-10);
+    let com = s["com"][0].as_f64().unwrap();
+    assert!((com - (1.0 + std::f64::consts::PI * 0.1 / 4.0)).abs() < 1.1e-4);
+    assert!(
+        s["momentum"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|p| p.as_f64().unwrap().abs() <= 1e-12)
+    );
+    let series = fs::read_to_string(out.join("series.csv")).unwrap();
+    let mut lines = series.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for col in [
+        "t",
+        "grains",
+        "com_x",
+        "momentum_x",
+        "max_overlap",
+        "iterations",
+        "g1_r",
+        "g1_x",
+        "g0_ux",
+    ] {
+        assert!(header.contains(&col), "series.csv lacks {col}");
+    }
+    assert_eq!(
+        lines.count(),
+        1001,
+        "one row per step plus the initial state"
+    );
+    // No temporary file is left behind.
+    let leftovers: Vec<_> = fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| {
+            let n = e.unwrap().file_name().to_string_lossy().into_owned();
+            n.contains(".tmp").then_some(n)
+        })
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn final_json_loads_back_as_a_scenarios_grains() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = write(
+        tmp.path(),
+        "a.json",
+        &paper_text().replace("\"t_end\": 1.0", "\"t_end\": 0.6"),
+    );
+    let o = colony(tmp.path(), &["run", &scen, "--out", "a"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fin = json(&tmp.path().join("a/final.json"));
+    assert_eq!(fin["time"], 0.6);
+    // Continue from it: the grains of final.json, t_start = its time.
+    let mut next: Value = serde_json::from_str(&paper_text()).unwrap();
+    next["grains"] = fin["grains"].clone();
+    next["time"]["t_start"] = fin["time"].clone();
+    let scen2 = write(tmp.path(), "b.json", &next.to_string());
+    let o = colony(tmp.path(), &["run", &scen2, "--out", "b"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let whole = write(tmp.path(), "c.json", &paper_text());
+    let o = colony(tmp.path(), &["run", &whole, "--out", "c"], None);
+    assert!(o.status.success());
+    let b = json(&tmp.path().join("b/final.json"));
+    let c = json(&tmp.path().join("c/final.json"));
+    for k in 0..2 {
+        for axis in 0..2 {
+            let (x, y) = (
+                b["grains"][k]["position"][axis].as_f64().unwrap(),
+                c["grains"][k]["position"][axis].as_f64().unwrap(),
+            );
+            assert!(
+                (x - y).abs() < 1e-12,
+                "grain {k}: continued {x} vs whole {y}"
+            );
+        }
+    }
+}
+
+/// Each bad input: exit code 2, a message naming the file, the JSON path and the problem, no
+/// panic, and no output directory.
+#[test]
+fn bad_input_is_reported_with_file_path_and_problem() {
+    let tmp = tempfile::tempdir().unwrap();
+    let paper = paper_text();
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        (
+            "invalid.json",
+            "{ \"dimension\": 2,, }".into(),
+            "",
+            "line 1",
+        ),
+        (
+            "unknown.json",
+            paper.replace("\"density\": 1.0", "\"densty\": 1.0"),
+            "densty",
+            "unknown field `densty`",
+        ),
+        (
+            "missing.json",
+            paper.replace("\"dimension\": 2,", ""),
+            "",
+            "missing field `dimension`",
+        ),
+        (
+            "dimension.json",
+            paper.replace("[1.1, 0.0]", "[1.1, 0.0, 0.0]"),
+            "grains[1].position",
+            "expected a vector of 2 components",
+        ),
+        (
+            "dt.json",
+            paper.replace("\"dt\": 0.001", "\"dt\": 0"),
+            "time.dt",
+            "must be positive",
+        ),
+        (
+            "radius.json",
+            paper.replace("\"radius\": 0.1 }", "\"radius\": -0.1 }"),
+            "grains[0].radius",
+            "cannot be negative",
+        ),
+        (
+            "type.json",
+            paper.replace("\"max_iterations\": 10000", "\"max_iterations\": \"many\""),
+            "relaxation.max_iterations",
+            "invalid type",
+        ),
+    ];
+    for (name, text, path, problem) in cases {
+        let file = write(tmp.path(), name, &text);
+        let out = tmp.path().join(format!("out-{name}"));
+        let o = colony(
+            tmp.path(),
+            &["run", &file, "--out", out.to_str().unwrap()],
+            None,
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(name), "{name}: file not named: {err}");
+        assert!(err.contains(path), "{name}: path {path} not named: {err}");
+        assert!(err.contains(problem), "{name}: problem not said: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(!out.exists(), "{name}: an output directory was created");
+    }
+    let o = colony(tmp.path(), &["run", "no/such/file.json"], None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such/file.json: cannot read"));
+}
+
+#[test]
+fn non_convergence_stops_with_code_3_and_keeps_the_last_good_state() {
+    let tmp = tempfile::tempdir().unwrap();
+    // One sweep at factor 0.5 halves the overlap: never under 1e-10 once the bud grows.
+    let text = paper_text()
+        .replace("\"max_iterations\": 10000", "\"max_iterations\": 1")
+        .replace("\"factor\": 1.0", "\"factor\": 0.5");
+    let file = write(tmp.path(), "stuck.json", &text);
+    let o = colony(tmp.path(), &["run", &file, "--out", "o"], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("did not converge at step 501"), "{err}");
+    assert!(err.contains("between grains 0 and 1"), "{err}");
+    let out = tmp.path().join("o");
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["converged"], false);
+    assert_eq!(s["status"], "not_converged");
+    assert_eq!(s["steps"], 500);
+    assert!(
+        !out.join("final.json").exists(),
+        "no final state for a failed run"
+    );
+    let last = json(&out.join("last_good.json"));
+    assert_eq!(last["time"], 0.5);
+    assert_eq!(
+        last["grains"][1]["radius"], 0.0,
+        "the state before the failing step"
+    );
+    // The last good state loads back as a scenario's grains.
+    let mut next: Value = serde_json::from_str(&paper_text()).unwrap();
+    next["grains"] = last["grains"].clone();
+    next["time"]["t_start"] = last["time"].clone();
+    let again = write(tmp.path(), "again.json", &next.to_string());
+    let o = colony(tmp.path(), &["run", &again, "--out", "again"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["series.csv", "summary.json", "last_good.json"] {
+        let text = fs::read_to_string(out.join(f)).unwrap();
+        assert!(
+            !text.contains("NaN") && !text.contains("inf"),
+            "{f} has a non-finite value"
+        );
+    }
+}
+
+#[test]
+fn outputs_are_bit_identical_on_one_and_two_threads_and_across_reruns() {
+    let tmp = tempfile::tempdir().unwrap();
+    for file in [
+        "paper_two_grains.json",
+        "paper_two_spheres_3d.json",
+        "paper_spring_dashpot.json",
+    ] {
+        let scen = repo(&format!("scenarios/{file}"));
+        let mut outputs = Vec::new();
+        for (k, threads) in [1, 2, 2].into_iter().enumerate() {
+            let out = tmp.path().join(format!("{file}-{k}"));
+            let o = colony(
+                tmp.path(),
+                &[
+                    "run",
+                    scen.to_str().unwrap(),
+                    "--out",
+                    out.to_str().unwrap(),
+                ],
+                Some(threads),
+            );
+            assert!(o.status.success());
+            outputs.push((
+                fs::read(out.join("final.json")).unwrap(),
+                fs::read(out.join("series.csv")).unwrap(),
+            ));
+        }
+        assert!(
+            outputs.windows(2).all(|w| w[0] == w[1]),
+            "{file}: outputs differ"
+        );
+    }
+}

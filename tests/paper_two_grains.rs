@@ -1,0 +1,209 @@
+//! The seed's two-grain case against the closed form (docs/closed_form.md): error bounds tied
+//! to dt, the measured order of both mass weightings in 2-D and 3-D, momentum, overlap and the
+//! growth law as invariants, and the spring-dashpot baseline's unphysical overlap.
+
+mod common;
+
+use colony::cli::simulate::{Trace, fitted_order, simulate};
+use colony::scenario::{MassWeighting, Scenario};
+use common::{scenario, variant};
+
+/// Powers of two: exact step times, and every step boundary lands on the growth law's kinks.
+const DTS: [f64; 6] = [
+    1.0 / 32.0,
+    1.0 / 64.0,
+    1.0 / 128.0,
+    1.0 / 256.0,
+    1.0 / 512.0,
+    1.0 / 1024.0,
+];
+
+fn run(s: &Scenario) -> Trace {
+    let t = simulate(s).expect("sets up");
+    assert_eq!(t.failure, None, "{} failed", s.name());
+    t
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Final centre-of-mass error against the closed form.
+fn com_error(s: &Scenario) -> f64 {
+    let case = s.two_grain_case().expect("closed-form scene");
+    let t = run(s);
+    let last = t.rows.last().unwrap();
+    dist(&last.com, &case.centre_of_mass_at(last.time))
+}
+
+#[test]
+fn paper_scene_tracks_the_closed_form_within_its_first_order_bound() {
+    // End-of-step weighting errs by -1/2 Rdot dt [w(R) - w(0)] <= 0.1 dt at every time
+    // (Rdot = 0.4, w <= 1/2): check every logged step, both grains and the centre of mass.
+    let s = scenario("paper_two_grains.json");
+    let case = s.two_grain_case().unwrap();
+    let dt = s.time.dt;
+    let bound = 0.1 * dt * 1.02 + 1e-12;
+    let t = run(&s);
+    assert_eq!(t.rows.len(), 1001);
+    for row in &t.rows {
+        let (m, b) = case.positions_at(row.time);
+        assert!(
+            dist(&row.tracked[0].position, &m) <= bound,
+            "mother at t = {}",
+            row.time
+        );
+        assert!(
+            dist(&row.tracked[1].position, &b) <= bound,
+            "bud at t = {}",
+            row.time
+        );
+        assert!(
+            dist(&row.com, &case.centre_of_mass_at(row.time)) <= bound,
+            "com at t = {}",
+            row.time
+        );
+    }
+    // And the bound is tight, not vacuous: the final error is the predicted 0.1 dt.
+    let final_error = com_error(&s);
+    assert!(
+        (final_error / (0.1 * dt) - 1.0).abs() < 0.01,
+        "error {final_error}"
+    );
+}
+
+#[test]
+fn the_papers_eight_percent_shift_is_the_exact_pi_over_four() {
+    // The seed reports a centre-of-mass shift of "about 0.08" from r = 1 and calls it an error.
+    // The closed form says it is pi a / 4 = 0.0785...: the bud's mass is created at the bud.
+    let s = scenario("paper_two_grains.json");
+    let com = run(&variant(&s, 1.0 / 1024.0, MassWeighting::Midpoint))
+        .rows
+        .last()
+        .unwrap()
+        .com[0];
+    let exact = 1.0 + std::f64::consts::PI * 0.1 / 4.0;
+    assert!((com - exact).abs() < 1e-7, "com {com}");
+    assert!((com - 1.0 - 0.08).abs() < 0.002);
+}
+
+fn orders(file: &str) -> (f64, f64, Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let s = scenario(file);
+    let case = s.two_grain_case().unwrap();
+    let mut e = Vec::new();
+    let mut m = Vec::new();
+    for &dt in &DTS {
+        e.push((dt, com_error(&variant(&s, dt, MassWeighting::EndOfStep))));
+        m.push((dt, com_error(&variant(&s, dt, MassWeighting::Midpoint))));
+    }
+    let (pe, pm) = (fitted_order(&e), fitted_order(&m));
+    // The leading-term constants derived in docs/closed_form.md, at the finest step.
+    let (dt, err_e) = *e.last().unwrap();
+    let lead_e = case.reference.end_of_step_error_per_dt().abs() * dt;
+    assert!(
+        (err_e / lead_e - 1.0).abs() < 0.01,
+        "{file}: end-of-step {err_e} vs {lead_e}"
+    );
+    let (dt, err_m) = *m.last().unwrap();
+    let lead_m = case.reference.midpoint_error_per_dt2().abs() * dt * dt;
+    assert!(
+        (err_m / lead_m - 1.0).abs() < 0.01,
+        "{file}: midpoint {err_m} vs {lead_m}"
+    );
+    (pe, pm, e, m)
+}
+
+#[test]
+fn end_of_step_is_first_order_and_midpoint_second_order_in_2d() {
+    let (pe, pm, _, _) = orders("paper_two_grains.json");
+    assert!((pe - 1.0).abs() < 0.05, "end_of_step order {pe}");
+    assert!((pm - 2.0).abs() < 0.05, "midpoint order {pm}");
+}
+
+#[test]
+fn end_of_step_is_first_order_and_midpoint_second_order_in_3d() {
+    let (pe, pm, _, _) = orders("paper_two_spheres_3d.json");
+    assert!((pe - 1.0).abs() < 0.05, "end_of_step order {pe}");
+    assert!((pm - 2.0).abs() < 0.05, "midpoint order {pm}");
+}
+
+#[test]
+fn momentum_overlap_and_growth_law_hold_at_every_step() {
+    for file in ["paper_two_grains.json", "paper_two_spheres_3d.json"] {
+        let base = scenario(file);
+        let law = base.grains[1].growth.as_ref().unwrap().law(0.0);
+        let tol = base.relaxation.as_ref().unwrap().tolerance;
+        for weighting in [MassWeighting::EndOfStep, MassWeighting::Midpoint] {
+            for dt in [1e-2, 1e-3, 1e-5] {
+                let t = run(&variant(&base, dt, weighting));
+                for row in &t.rows {
+                    let p = row.momentum.iter().map(|c| c * c).sum::<f64>().sqrt();
+                    assert!(
+                        p <= 1e-12,
+                        "{file} {weighting:?} dt {dt}: momentum {p} at t {}",
+                        row.time
+                    );
+                    assert!(
+                        row.max_overlap <= tol,
+                        "overlap {} at t {}",
+                        row.max_overlap,
+                        row.time
+                    );
+                    let r = row.tracked[1].radius;
+                    assert!(r <= law.max_radius, "radius above max");
+                    assert_eq!(r, law.radius_at(row.time), "radius off the growth law");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn spring_dashpot_alone_leaves_the_unphysical_overlap() {
+    // Fig. 1(c): the soft contact cannot keep up with growth; the overlap reaches most of the
+    // bud's radius.
+    let t = run(&scenario("paper_spring_dashpot.json"));
+    let worst = t.rows.iter().map(|r| r.max_overlap).fold(0.0, f64::max);
+    assert!(worst > 0.05, "largest overlap {worst}");
+    // The stiff one ejects the tiny bud instead: it ends far from the mother.
+    let t = run(&scenario("paper_spring_dashpot_stiff.json"));
+    let last = t.rows.last().unwrap();
+    let gap = dist(&last.tracked[1].position, &last.tracked[0].position) - 0.2;
+    assert!(gap > 1.0, "bud only {gap} away");
+}
+
+#[test]
+fn spring_dashpot_with_the_implicit_step_has_no_overlap() {
+    // Fig. 1(d).
+    let s = scenario("paper_spring_dashpot_relaxed.json");
+    let tol = s.relaxation.as_ref().unwrap().tolerance;
+    let t = run(&s);
+    assert!(t.rows.iter().all(|r| r.max_overlap <= tol));
+    let p = t
+        .rows
+        .iter()
+        .map(|r| r.momentum[0].abs())
+        .fold(0.0, f64::max);
+    assert!(p <= 1e-12, "momentum {p}");
+}
+
+#[test]
+fn spheres_push_the_mother_less_than_discs() {
+    // The bud's share w = R^3/(a^3 + R^3) in 3-D is below R^2/(a^2 + R^2) in 2-D for R < a, so
+    // the sphere mother moves less, by the amounts the two closed forms give.
+    let final_mother = |file: &str| {
+        let s = scenario(file);
+        let case = s.two_grain_case().unwrap();
+        let x = run(&s).rows.last().unwrap().tracked[0].position[0];
+        (x, case.positions_at(s.time.t_end).0[0])
+    };
+    let (d2, e2) = final_mother("paper_two_grains.json");
+    let (d3, e3) = final_mother("paper_two_spheres_3d.json");
+    assert!(d3 > d2, "3-D mother {d3} should move less than 2-D {d2}");
+    assert!((e2 - (0.9 + 0.1 * std::f64::consts::FRAC_PI_4)).abs() < 1e-15);
+    assert!((d2 - e2).abs() < 1.1e-4 && (d3 - e3).abs() < 1.1e-4);
+}

@@ -1,0 +1,67 @@
+//! Each scene gets only the systems it needs, and the integration stage is gated on the
+//! relaxation's convergence.
+
+mod common;
+
+use colony::ecs::{Plan, Simulation, StepSystems};
+use colony::kernel::DVec2;
+use common::scenario;
+
+fn systems(plan: &Plan, stage: StepSystems) -> Vec<&'static str> {
+    plan.stages()
+        .into_iter()
+        .find(|(s, _)| *s == stage)
+        .unwrap()
+        .1
+}
+
+#[test]
+fn the_paper_scene_schedules_no_budding_no_force_and_no_integration() {
+    let plan = Plan::for_scenario(&scenario("paper_two_grains.json"));
+    assert!(systems(&plan, StepSystems::Bud).is_empty());
+    assert_eq!(systems(&plan, StepSystems::Grow), ["grow_grains"]);
+    assert_eq!(systems(&plan, StepSystems::Relax), ["relax_overlaps"]);
+    assert!(systems(&plan, StepSystems::Integrate).is_empty());
+    assert!(systems(&plan, StepSystems::DetectContacts)[0].contains("all pairs"));
+}
+
+#[test]
+fn the_spring_dashpot_scene_schedules_forces_and_no_relaxation() {
+    let plan = Plan::for_scenario(&scenario("paper_spring_dashpot.json"));
+    assert!(systems(&plan, StepSystems::Relax).is_empty());
+    assert_eq!(
+        systems(&plan, StepSystems::Integrate),
+        ["compute_contact_forces", "integrate_motion"]
+    );
+}
+
+#[test]
+fn integration_does_not_run_when_relaxation_fails() {
+    // Velocities would move the grains if integration ran; the failing step must leave them.
+    let mut s = scenario("paper_spring_dashpot_relaxed.json");
+    let r = s.relaxation.as_mut().unwrap();
+    r.max_iterations = 1;
+    r.factor = 0.5;
+    s.grains[0].velocity = Some(vec![1.0, 0.0]);
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let mut failed = None;
+    for _ in 0..s.steps() {
+        let before = sim.grains();
+        if let Err(f) = sim.step() {
+            failed = Some((before, f));
+            break;
+        }
+    }
+    let (before, failure) =
+        failed.expect("the bud's first growth step cannot converge in one half-sweep");
+    let after = sim.grains();
+    assert_eq!(
+        before[0].position, after[0].position,
+        "integration ran after a failed relaxation"
+    );
+    assert_eq!(before[0].velocity, after[0].velocity);
+    let good = sim.last_good_grains();
+    assert_eq!(good[0].position, before[0].position);
+    assert_eq!(good[1].radius, before[1].radius);
+    assert!(failure.to_string().contains("did not converge"));
+}
