@@ -1,4 +1,4 @@
-//! The seed's two-grain case against the closed form (docs/closed_form.md): error bounds tied
+//! The seed's two-grain case against the closed form (`docs/closed_form.md`): error bounds tied
 //! to dt, the measured order of both mass weightings in 2-D and 3-D, momentum, overlap and the
 //! growth law as invariants, and the spring-dashpot baseline's unphysical overlap.
 
