@@ -42,10 +42,9 @@ fn run_writes_every_output_with_the_documented_fields() {
     assert_eq!(s["steps"], 1000);
     assert_eq!(s["time"], 1.0);
     assert_eq!(s["converged"], true);
-    assert_eq!(
-        s["relaxation_iterations"], 250,
-        "one sweep per growing step"
-    );
+    // The default solver (pgs) warm-starts from the last step: steady growth needs almost no
+    // sweeps (tests/paper_two_grains.rs pins the counts of each solver).
+    assert!(s["relaxation_iterations"].as_u64().unwrap() <= 250);
     assert!(s["wall_time_s"].as_f64().unwrap() >= 0.0);
     assert!(s["max_overlap"].as_f64().unwrap() <= 1e-10);
     let com = s["com"][0].as_f64().unwrap();
@@ -119,8 +118,10 @@ fn final_json_loads_back_as_a_scenarios_grains() {
                 b["grains"][k]["position"][axis].as_f64().unwrap(),
                 c["grains"][k]["position"][axis].as_f64().unwrap(),
             );
+            // final.json carries no solver warm-start memory, so the continued run takes other
+            // (equally converged) sweeps: agreement to round-off, not to the bit.
             assert!(
-                (x - y).abs() < 1e-12,
+                (x - y).abs() < 1e-10,
                 "grain {k}: continued {x} vs whole {y}"
             );
         }
@@ -249,6 +250,7 @@ fn outputs_are_bit_identical_on_one_and_two_threads_and_across_reruns() {
         "paper_two_grains.json",
         "paper_two_spheres_3d.json",
         "paper_spring_dashpot.json",
+        "colony_small_2d.json",
     ] {
         let scen = repo(&format!("scenarios/{file}"));
         let mut outputs = Vec::new();

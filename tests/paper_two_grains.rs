@@ -163,6 +163,39 @@ fn momentum_overlap_and_growth_law_hold_at_every_step() {
 }
 
 #[test]
+fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
+    use colony::scenario::Solver;
+    let base = scenario("paper_two_grains.json");
+    let mut finals = Vec::new();
+    for solver in [
+        Solver::Jacobi,
+        Solver::JacobiAveraged,
+        Solver::GaussSeidel,
+        Solver::Pgs,
+    ] {
+        let mut s = base.clone();
+        s.relaxation.as_mut().unwrap().solver = solver;
+        let t = run(&s);
+        let sweeps = t.total_iterations;
+        match solver {
+            // A lone pair at factor 1: one sweep per growing step (250 of them), as in the seed.
+            Solver::Jacobi | Solver::JacobiAveraged | Solver::GaussSeidel => {
+                assert_eq!(sweeps, 250, "{solver:?}")
+            }
+            // The warm start predicts linear growth exactly: sweeps only where growth starts and
+            // stops.
+            Solver::Pgs => assert!(sweeps <= 4, "pgs took {sweeps} sweeps"),
+        }
+        finals.push(t.rows.last().unwrap().tracked[0].position[0]);
+    }
+    // Each stops once overlaps are under the tolerance (1e-10), so they agree to it.
+    assert!(
+        finals.iter().all(|x| (x - finals[0]).abs() < 1e-10),
+        "{finals:?}"
+    );
+}
+
+#[test]
 fn spring_dashpot_alone_leaves_the_unphysical_overlap() {
     // Fig. 1(c): the soft contact cannot keep up with growth; the overlap reaches most of the
     // bud's radius.

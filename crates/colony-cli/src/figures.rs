@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use colony_scenario::{MassWeighting, Scenario, TwoGrainCase};
+use colony_scenario::{MassWeighting, Scenario, Solver, TwoGrainCase};
 use plotters::prelude::*;
 
 use crate::CliError;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use colony_ecs::{GrainState, SeriesRow};
 use colony_kernel::Vector;
-use colony_scenario::{GrainSpec, GrowthSpec};
+use colony_scenario::{BudStateSpec, GrainSpec, GrowthSpec};
 use serde::Serialize;
 
 use crate::CliError;
@@ -89,6 +89,12 @@ fn grain_spec<V: Vector>(g: &GrainState<V>) -> GrainSpec {
         }),
         parent: g.parent,
         generation: g.generation,
+        birth_time: g.birth_time,
+        bud_state: g.bud_state.map(|b| BudStateSpec {
+            buds: b.buds,
+            last_site: b.last_site.map(Vector::to_vec),
+            axis: b.axis.map(Vector::to_vec),
+        }),
     }
 }
 

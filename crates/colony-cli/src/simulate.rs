@@ -22,6 +22,8 @@ pub struct TrackedRow {
 pub struct Row {
     /// Time.
     pub time: f64,
+    /// Grains present.
+    pub grains: usize,
     /// Total mass.
     pub mass: f64,
     /// Centre of mass.
@@ -52,6 +54,7 @@ pub struct Trace {
 fn row<V: Vector>(r: &SeriesRow<V>) -> Row {
     Row {
         time: r.time,
+        grains: r.stats.grains,
         mass: r.stats.mass,
         com: r.stats.centre_of_mass.to_vec(),
         momentum: r.stats.momentum.to_vec(),

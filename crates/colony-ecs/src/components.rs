@@ -3,6 +3,7 @@
 
 use bevy_ecs::prelude::*;
 use colony_kernel::Vector;
+use colony_kernel::budding::BudState;
 use colony_kernel::growth::GrowthLaw;
 
 /// Marks an entity as a grain (resources are entities too: broad queries filter on this).
@@ -20,6 +21,8 @@ pub struct Lineage {
     pub parent: Option<u64>,
     /// Generations since the founders.
     pub generation: u32,
+    /// When the grain was born as a bud; `None` for a founder.
+    pub birth_time: Option<f64>,
 }
 
 /// Centre of the grain.
@@ -55,3 +58,12 @@ pub struct Growth(pub GrowthLaw);
 /// Total contact force on the grain this step.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct Force<V: Vector>(pub V);
+
+/// A grain's budding record and the time of its next bud (only in scenes with budding).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Budding<V: Vector> {
+    /// Buds made, last site, own axis.
+    pub state: BudState<V>,
+    /// When the next bud is due.
+    pub next_time: f64,
+}

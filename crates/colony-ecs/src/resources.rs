@@ -69,6 +69,99 @@ pub struct RelaxationParams(pub RelaxParams);
 #[derive(Resource, Clone, Copy, Debug)]
 pub struct ContactForceParams(pub SpringDashpot);
 
+/// Budding settings from the scenario.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct BuddingParams {
+    /// Time between a mother's buds.
+    pub period: f64,
+    /// Time from maturity to the first bud.
+    pub delay: f64,
+    /// Bud-site pattern.
+    pub pattern: colony_kernel::budding::Pattern,
+    /// Growth duration of a bud.
+    pub daughter_mature_time: f64,
+    /// Final radius of a bud.
+    pub daughter_max_radius: f64,
+    /// No budding once the colony has this many grains.
+    pub max_grains: u64,
+    /// Seed of the bud sites.
+    pub seed: u64,
+}
+
+/// The id the next bud will get.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct NextGrainId(pub u64);
+
+/// How contacts are found.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct ContactParams {
+    /// Uniform grid with a skin (else all pairs).
+    pub grid: bool,
+    /// Skin as a fraction of the largest radius.
+    pub skin_fraction: f64,
+    /// Largest radius any grain will reach (for the skin).
+    pub largest_radius: f64,
+}
+
+impl ContactParams {
+    /// The absolute skin length.
+    #[must_use]
+    pub fn skin(&self) -> f64 {
+        self.skin_fraction * self.largest_radius
+    }
+}
+
+/// Positions and radii when the grid's candidate list was built, for the rebuild criterion.
+#[derive(Resource, Debug)]
+pub struct ContactBuild<V: Vector> {
+    /// Positions at the build.
+    pub positions: Vec<V>,
+    /// Radii at the build.
+    pub radii: Vec<f64>,
+    /// Grid rebuilds so far.
+    pub rebuilds: u64,
+}
+
+impl<V: Vector> Default for ContactBuild<V> {
+    fn default() -> Self {
+        Self {
+            positions: Vec::new(),
+            radii: Vec::new(),
+            rebuilds: 0,
+        }
+    }
+}
+
+impl<V: Vector> ContactBuild<V> {
+    /// Whether a candidate might be missing: some grain moved plus grew by more than half the
+    /// skin since the build, or the grain count changed.
+    #[must_use]
+    pub fn stale(&self, positions: &[V], radii: &[f64], skin: f64) -> bool {
+        if positions.len() != self.positions.len() {
+            return true;
+        }
+        positions
+            .iter()
+            .zip(&self.positions)
+            .zip(radii.iter().zip(&self.radii))
+            .any(|((x, xb), (r, rb))| (*x - *xb).length() + (r - rb).max(0.0) > 0.5 * skin)
+    }
+}
+
+/// A viscous medium.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct MediumParams {
+    /// Linear drag coefficient.
+    pub drag: f64,
+}
+
+/// Nutrient-limited growth.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct NutrientParams {
+    /// Only grains this close to the colony's edge grow and bud.
+    pub growth_layer: f64,
+}
+
 /// Logging cadence.
 #[derive(Resource, Clone, Copy, Debug)]
 pub struct LogParams {

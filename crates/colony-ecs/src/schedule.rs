@@ -2,7 +2,7 @@
 
 use bevy_ecs::prelude::*;
 use colony_kernel::Vector;
-use colony_scenario::Scenario;
+use colony_scenario::{ALL_PAIRS_MAX, Detection, Scenario};
 
 use crate::systems::*;
 
@@ -50,6 +50,21 @@ pub struct Plan {
     pub contact_force: bool,
     /// Some grain starts with a non-zero velocity (and there is no force to integrate).
     pub drift: bool,
+    /// The scenario has a `budding` block.
+    pub budding: bool,
+    /// Contacts come from the cell grid (else all pairs).
+    pub grid: bool,
+    /// The scenario has a `nutrients` block.
+    pub nutrients: bool,
+    /// The scenario has a `medium` block (drag in the integration).
+    pub drag: bool,
+}
+
+/// The parts of the [`Plan`] that systems consult.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct PlanParams {
+    /// Grains carry a [`Force`](crate::Force) (new buds get one too).
+    pub forces: bool,
 }
 
 impl Plan {
@@ -61,11 +76,22 @@ impl Plan {
                 .as_ref()
                 .is_some_and(|v| v.iter().any(|&c| c != 0.0))
         });
+        let budding = scenario.budding.is_some();
+        let grid = match scenario.contacts.detection {
+            Detection::AllPairs => false,
+            Detection::Grid => true,
+            Detection::Auto => budding || scenario.grains.len() > ALL_PAIRS_MAX,
+        };
         Self {
-            growth: scenario.grains.iter().any(|g| g.growth.is_some()),
+            growth: budding || scenario.grains.iter().any(|g| g.growth.is_some()),
             relaxation: scenario.relaxation.is_some(),
             contact_force: scenario.contact_force.is_some(),
             drift: moving && scenario.contact_force.is_none(),
+            budding,
+            grid,
+            nutrients: scenario.nutrients.is_some()
+                && (budding || scenario.grains.iter().any(|g| g.growth.is_some())),
+            drag: scenario.medium.is_some() && scenario.contact_force.is_some(),
         }
     }
 
@@ -77,16 +103,31 @@ impl Plan {
             .map(|&stage| {
                 let systems: Vec<&'static str> = match stage {
                     StepSystems::Clock => vec!["advance_clock"],
-                    StepSystems::Bud => vec![],
-                    StepSystems::Grow => self.growth.then_some("grow_grains").into_iter().collect(),
-                    StepSystems::DetectContacts => vec!["detect_contacts (all pairs)"],
+                    StepSystems::Bud => self.budding.then_some("bud_grains").into_iter().collect(),
+                    StepSystems::Grow => {
+                        let mut v = Vec::new();
+                        if self.nutrients {
+                            v.push("limit_growth");
+                        }
+                        if self.growth {
+                            v.push("grow_grains");
+                        }
+                        v
+                    }
+                    StepSystems::DetectContacts => vec![if self.grid {
+                        "detect_contacts (cell grid with skin)"
+                    } else {
+                        "detect_contacts (all pairs)"
+                    }],
                     StepSystems::Relax => self
                         .relaxation
                         .then_some("relax_overlaps")
                         .into_iter()
                         .collect(),
                     StepSystems::Integrate => {
-                        if self.contact_force {
+                        if self.contact_force && self.drag {
+                            vec!["compute_contact_forces", "integrate_motion (with drag)"]
+                        } else if self.contact_force {
                             vec!["compute_contact_forces", "integrate_motion"]
                         } else if self.drift {
                             vec!["drift_grains"]
@@ -121,10 +162,20 @@ impl Plan {
             (StepSystems::Integrate, StepSystems::Log).run_if(relaxation_converged),
         );
         schedule.add_systems(advance_clock::<V>.in_set(StepSystems::Clock));
+        if self.budding {
+            schedule.add_systems(bud_grains::<V>.in_set(StepSystems::Bud));
+        }
+        if self.nutrients {
+            schedule.add_systems(
+                limit_growth::<V>
+                    .in_set(StepSystems::Grow)
+                    .before(grow_grains::<V>),
+            );
+        }
         if self.growth {
             schedule.add_systems(grow_grains::<V>.in_set(StepSystems::Grow));
         }
-        schedule.add_systems(detect_contacts.in_set(StepSystems::DetectContacts));
+        schedule.add_systems(detect_contacts::<V>.in_set(StepSystems::DetectContacts));
         if self.relaxation {
             schedule.add_systems(relax_overlaps::<V>.in_set(StepSystems::Relax));
         }

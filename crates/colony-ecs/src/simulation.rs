@@ -4,16 +4,21 @@ use std::fmt;
 use std::marker::PhantomData;
 
 use bevy_ecs::prelude::*;
+use colony_kernel::budding::{BudState, Pattern, bud_time};
 use colony_kernel::forces::SpringDashpot;
 use colony_kernel::growth::GrowthLaw;
-use colony_kernel::relaxation::RelaxParams;
+use colony_kernel::relaxation::{Method, RelaxParams};
 use colony_kernel::{Vector, ball_mass};
-use colony_scenario::{MassWeighting, Scenario};
+use colony_scenario::{BudPattern, MassWeighting, Scenario, Solver};
 
 use crate::components::*;
 use crate::resources::*;
-use crate::schedule::Plan;
+use crate::schedule::{Plan, PlanParams};
 use crate::systems::{StepSnapshot, detect_contacts, record_stats};
+
+fn vector<V: Vector>(v: &Option<Vec<f64>>) -> Option<V> {
+    v.as_ref().and_then(|c| V::try_from_slice(c))
+}
 
 /// Scenes with at most this many grains, and no budding, log per-grain columns.
 pub const TRACKED_GRAINS_MAX: usize = 4;
@@ -27,6 +32,10 @@ pub struct GrainState<V: Vector> {
     pub parent: Option<u64>,
     /// Generation.
     pub generation: u32,
+    /// When it was born as a bud.
+    pub birth_time: Option<f64>,
+    /// Budding record, in scenes with budding.
+    pub bud_state: Option<BudState<V>>,
     /// Centre.
     pub position: V,
     /// Integrated velocity.
@@ -173,6 +182,13 @@ impl<V: Vector> Simulation<V> {
                 tolerance: r.tolerance,
                 max_iterations: r.max_iterations,
                 factor: r.factor,
+                method: match r.solver {
+                    Solver::Jacobi => Method::Jacobi,
+                    Solver::JacobiAveraged => Method::JacobiAveraged,
+                    Solver::GaussSeidel => Method::GaussSeidel,
+                    Solver::Pgs => Method::Pgs,
+                },
+                warm_start: 1.0,
             }));
         }
         if let Some(c) = &scenario.contact_force {
@@ -181,9 +197,55 @@ impl<V: Vector> Simulation<V> {
                 damping: c.damping,
             }));
         }
+        world.insert_resource(PlanParams {
+            forces: plan.contact_force,
+        });
+        let largest_radius = scenario
+            .grains
+            .iter()
+            .map(|g| {
+                g.growth
+                    .as_ref()
+                    .map_or(g.radius, |l| l.max_radius.max(g.radius))
+            })
+            .chain(scenario.budding.as_ref().map(|b| b.daughter.max_radius))
+            .fold(0.0, f64::max);
+        world.insert_resource(ContactParams {
+            grid: plan.grid,
+            skin_fraction: scenario.contacts.skin,
+            largest_radius: if largest_radius > 0.0 {
+                largest_radius
+            } else {
+                1.0
+            },
+        });
+        world.insert_resource(ContactBuild::<V>::default());
+        if let Some(b) = &scenario.budding {
+            world.insert_resource(BuddingParams {
+                period: b.period,
+                delay: b.delay,
+                pattern: match b.pattern {
+                    BudPattern::Random => Pattern::Random,
+                    BudPattern::Axial => Pattern::Axial,
+                    BudPattern::Bipolar => Pattern::Bipolar,
+                },
+                daughter_mature_time: b.daughter.mature_time,
+                daughter_max_radius: b.daughter.max_radius,
+                max_grains: b.max_grains.unwrap_or(u64::MAX),
+                seed: scenario.seed,
+            });
+        }
+        if let Some(m) = &scenario.medium {
+            world.insert_resource(MediumParams { drag: m.drag });
+        }
+        if let Some(n) = &scenario.nutrients {
+            world.insert_resource(NutrientParams {
+                growth_layer: n.growth_layer,
+            });
+        }
         world.insert_resource(LogParams {
             every: scenario.output.every(),
-            tracked_grains: if scenario.grains.len() <= TRACKED_GRAINS_MAX {
+            tracked_grains: if scenario.grains.len() <= TRACKED_GRAINS_MAX && !plan.budding {
                 scenario.grains.len()
             } else {
                 0
@@ -217,6 +279,7 @@ impl<V: Vector> Simulation<V> {
                 Lineage {
                     parent: spec.parent,
                     generation: spec.generation,
+                    birth_time: spec.birth_time,
                 },
                 Position(position),
                 Velocity(velocity),
@@ -231,16 +294,34 @@ impl<V: Vector> Simulation<V> {
             if plan.contact_force {
                 entity.insert(Force(V::ZERO));
             }
+            if let Some(b) = &scenario.budding {
+                let record = spec.bud_state.clone().unwrap_or_default();
+                let state = BudState::<V> {
+                    buds: record.buds,
+                    last_site: vector(&record.last_site),
+                    axis: vector(&record.axis),
+                };
+                // A founder without growth is mature at the start time.
+                let maturity = spec
+                    .growth
+                    .as_ref()
+                    .map_or(t0, |g| g.law(spec.radius).maturity_time());
+                entity.insert(Budding {
+                    state,
+                    next_time: bud_time(maturity, b.delay, b.period, state.buds),
+                });
+            }
             spawned.push((id, entity.id()));
         }
         spawned.sort_unstable_by_key(|&(id, _)| id);
+        world.insert_resource(NextGrainId(spawned.last().map_or(0, |&(id, _)| id + 1)));
         world.insert_resource(GrainTable {
             entities: spawned.into_iter().map(|(_, e)| e).collect(),
         });
 
         // Log the initial state as step 0.
         let mut initial = Schedule::default();
-        initial.add_systems((detect_contacts, record_stats::<V>).chain());
+        initial.add_systems((detect_contacts::<V>, record_stats::<V>).chain());
         initial.run(&mut world);
 
         let schedule = plan.schedule::<V>();
@@ -367,6 +448,13 @@ impl<V: Vector> Simulation<V> {
                 g.position = snapshot.positions[k];
                 g.velocity = snapshot.velocities[k];
                 g.induced_velocity = V::ZERO;
+                // The first record of a grain in the snapshot is its state before the step.
+                if let Some((_, b)) = snapshot.budding.iter().find(|(i, _)| *i == k) {
+                    g.bud_state = Some(b.state);
+                }
+                if let Some((_, law)) = snapshot.growth.iter().find(|(i, _)| *i == k) {
+                    g.growth = Some(*law);
+                }
                 if let Some(law) = g.growth {
                     g.radius = law.radius_at(t);
                     g.mass = ball_mass::<V>(g.radius, density);
@@ -384,6 +472,8 @@ impl<V: Vector> Simulation<V> {
             id,
             parent: lineage.parent,
             generation: lineage.generation,
+            birth_time: lineage.birth_time,
+            bud_state: w.get::<Budding<V>>(e).map(|b| b.state),
             position: w.get::<Position<V>>(e).expect("grain").0,
             velocity: w.get::<Velocity<V>>(e).expect("grain").0,
             induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0,

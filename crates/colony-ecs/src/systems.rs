@@ -2,10 +2,14 @@
 //! kernel, and scatters the result back; none holds numerical logic of its own.
 
 use bevy_ecs::prelude::*;
-use colony_kernel::geometry::{ContactList, max_overlap};
+use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
+use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap};
+use colony_kernel::growth::GrowthLaw;
 use colony_kernel::integrate;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
+
+use colony_kernel::relaxation::RelaxParams;
 
 use crate::components::*;
 use crate::resources::*;
@@ -18,6 +22,10 @@ pub struct StepSnapshot<V: Vector> {
     pub positions: Vec<V>,
     /// Velocities at the start of the step, in table order.
     pub velocities: Vec<V>,
+    /// Budding records this step changed, as they were (table index, record).
+    pub budding: Vec<(usize, Budding<V>)>,
+    /// Growth laws this step changed, as they were (table index, law).
+    pub growth: Vec<(usize, GrowthLaw)>,
 }
 
 impl<V: Vector> Default for StepSnapshot<V> {
@@ -25,6 +33,8 @@ impl<V: Vector> Default for StepSnapshot<V> {
         Self {
             positions: Vec::new(),
             velocities: Vec::new(),
+            budding: Vec::new(),
+            growth: Vec::new(),
         }
     }
 }
@@ -43,10 +53,145 @@ pub fn advance_clock<V: Vector>(
     let snapshot = &mut *snapshot;
     snapshot.positions.clear();
     snapshot.velocities.clear();
+    snapshot.budding.clear();
+    snapshot.growth.clear();
     for &e in &table.entities {
         let (x, v) = grains.get(e).expect("table entities are grains");
         snapshot.positions.push(x.0);
         snapshot.velocities.push(v.0);
+    }
+}
+
+/// Spawns the buds due by the step's end: on each due mother's surface, radius 0, growing by the
+/// daughter law, in the direction its pattern gives. Spawns go through `Commands` (applied before
+/// the growth stage) and are appended to [`GrainTable`] with increasing ids.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system names each resource it touches"
+)]
+pub fn bud_grains<V: Vector>(
+    mut commands: Commands,
+    clock: Res<Clock>,
+    params: Res<BuddingParams>,
+    plan: Res<crate::schedule::PlanParams>,
+    mut table: ResMut<GrainTable>,
+    mut next_id: ResMut<NextGrainId>,
+    mut snapshot: ResMut<StepSnapshot<V>>,
+    mut grains: Query<(&GrainId, &Position<V>, &Radius, &Lineage, &mut Budding<V>), With<Grain>>,
+) {
+    let t = clock.time;
+    let adjacent = adjacent_angle(params.daughter_max_radius, params.daughter_max_radius);
+    let mothers = table.entities.len();
+    for k in 0..mothers {
+        if table.entities.len() as u64 >= params.max_grains {
+            break;
+        }
+        let e = table.entities[k];
+        let Ok((id, x, r, lineage, mut budding)) = grains.get_mut(e) else {
+            continue;
+        };
+        if budding.next_time > t {
+            continue;
+        }
+        snapshot.budding.push((k, *budding));
+        let maturity =
+            budding.next_time - bud_time(0.0, params.delay, params.period, budding.state.buds);
+        while budding.next_time <= t && (table.entities.len() as u64) < params.max_grains {
+            let dir: V = bud_direction(params.pattern, &budding.state, params.seed, id.0, adjacent);
+            let bud_id = next_id.0;
+            next_id.0 += 1;
+            let law = GrowthLaw {
+                birth_time: t,
+                mature_time: params.daughter_mature_time,
+                initial_radius: 0.0,
+                max_radius: params.daughter_max_radius,
+            };
+            let mut bud = commands.spawn((
+                Grain,
+                GrainId(bud_id),
+                Lineage {
+                    parent: Some(id.0),
+                    generation: lineage.generation + 1,
+                    birth_time: Some(t),
+                },
+                Position(x.0 + dir * r.0),
+                Velocity(V::ZERO),
+                InducedVelocity(V::ZERO),
+                Radius(0.0),
+                Mass(0.0),
+                RelaxationMass(0.0),
+                Growth(law),
+                Budding {
+                    state: BudState::new(Some(dir)),
+                    next_time: bud_time(law.maturity_time(), params.delay, params.period, 0),
+                },
+            ));
+            if plan.forces {
+                bud.insert(Force(V::ZERO));
+            }
+            table.entities.push(bud.id());
+            budding.state.buds += 1;
+            budding.state.last_site = Some(dir);
+            budding.next_time = bud_time(maturity, params.delay, params.period, budding.state.buds);
+        }
+    }
+}
+
+/// Nutrient limitation: a growing grain farther than the growth layer from the colony's edge
+/// pauses — its growth law and its bud schedule are delayed by the step.
+pub fn limit_growth<V: Vector>(
+    clock: Res<Clock>,
+    params: Res<NutrientParams>,
+    table: Res<GrainTable>,
+    mut snapshot: ResMut<StepSnapshot<V>>,
+    mut grains: Query<
+        (
+            &Position<V>,
+            &Radius,
+            &Mass,
+            Option<&mut Growth>,
+            Option<&mut Budding<V>>,
+        ),
+        With<Grain>,
+    >,
+) {
+    let dt = clock.dt();
+    let (mut mass, mut moment) = (0.0, V::ZERO);
+    let mut any = V::ZERO;
+    for &e in &table.entities {
+        let (x, _, m, _, _) = grains.get(e).expect("table entities are grains");
+        mass += m.0;
+        moment += x.0 * m.0;
+        any = x.0;
+    }
+    let centre = if mass > 0.0 {
+        moment * (1.0 / mass)
+    } else {
+        any
+    };
+    let edge = table
+        .entities
+        .iter()
+        .map(|&e| {
+            let (x, r, ..) = grains.get(e).expect("table entities are grains");
+            (x.0 - centre).length() + r.0
+        })
+        .fold(0.0, f64::max);
+    for (k, &e) in table.entities.iter().enumerate() {
+        let (x, _, _, growth, budding) = grains.get_mut(e).expect("table entities are grains");
+        if edge - (x.0 - centre).length() <= params.growth_layer {
+            continue;
+        }
+        if let Some(mut g) = growth
+            && clock.previous < g.0.maturity_time()
+        {
+            snapshot.growth.push((k, g.0));
+            g.0.birth_time += dt;
+        }
+        if let Some(mut b) = budding {
+            snapshot.budding.push((k, *b));
+            b.next_time += dt;
+        }
     }
 }
 
@@ -69,13 +214,53 @@ pub fn grow_grains<V: Vector>(
     }
 }
 
-/// All-pairs contact candidates: they depend only on the grain count, so the table is rebuilt
-/// only when that changes.
-pub fn detect_contacts(table: Res<GrainTable>, mut contacts: ResMut<Contacts>) {
+/// Contact candidates: all pairs (rebuilt only when the grain count changes), or the grid's pairs
+/// within the skin, rebuilt when [`ContactBuild::stale`] says a contact might be missing.
+pub fn detect_contacts<V: Vector>(
+    params: Res<ContactParams>,
+    table: Res<GrainTable>,
+    mut contacts: ResMut<Contacts>,
+    mut build: ResMut<ContactBuild<V>>,
+    mut buffers: ResMut<KernelBuffers<V>>,
+    grains: Query<(&Position<V>, &Radius), With<Grain>>,
+) {
     let n = table.entities.len();
-    if contacts.0.grains() != n || (n > 0 && contacts.0.incidence.offsets.is_empty()) {
-        contacts.0 = ContactList::all_pairs(n);
+    if !params.grid {
+        if contacts.0.grains() != n || (n > 0 && contacts.0.incidence.offsets.is_empty()) {
+            contacts.0 = ContactList::all_pairs(n);
+        }
+        return;
     }
+    let b = &mut *buffers;
+    b.positions.clear();
+    b.radii.clear();
+    for &e in &table.entities {
+        let (x, r) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.radii.push(r.0);
+    }
+    rebuild_if_stale(&params, &mut contacts, &mut build, &b.positions, &b.radii);
+}
+
+/// Rebuilds the grid's candidate list if it may miss a contact; returns whether it did.
+pub fn rebuild_if_stale<V: Vector>(
+    params: &ContactParams,
+    contacts: &mut Contacts,
+    build: &mut ContactBuild<V>,
+    positions: &[V],
+    radii: &[f64],
+) -> bool {
+    let skin = params.skin();
+    if !build.stale(positions, radii, skin) && contacts.0.grains() == positions.len() {
+        return false;
+    }
+    contacts.0 = ContactList::new(positions.len(), grid_pairs(positions, radii, skin));
+    build.positions.clear();
+    build.positions.extend_from_slice(positions);
+    build.radii.clear();
+    build.radii.extend_from_slice(radii);
+    build.rebuilds += 1;
+    true
 }
 
 /// The implicit step: relaxes every overlap to tolerance. Positions and induced velocities are
@@ -88,8 +273,10 @@ pub fn detect_contacts(table: Res<GrainTable>, mut contacts: ResMut<Contacts>) {
 pub fn relax_overlaps<V: Vector>(
     clock: Res<Clock>,
     params: Res<RelaxationParams>,
+    contact_params: Res<ContactParams>,
     table: Res<GrainTable>,
-    contacts: Res<Contacts>,
+    mut contacts: ResMut<Contacts>,
+    mut build: ResMut<ContactBuild<V>>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<RelaxationStats>,
     ids: Query<&GrainId>,
@@ -115,7 +302,7 @@ pub fn relax_overlaps<V: Vector>(
     }
     b.displacements.clear();
     b.displacements.resize(b.positions.len(), V::ZERO);
-    let report = b.relaxer.relax(
+    let mut report = b.relaxer.relax(
         &mut b.positions,
         &mut b.displacements,
         &b.radii,
@@ -123,6 +310,37 @@ pub fn relax_overlaps<V: Vector>(
         &contacts.0,
         &params.0,
     );
+    // Grains that moved far enough to meet a grain outside the candidate list: rebuild and go on
+    // relaxing (the sweep cap counts over the whole step).
+    while contact_params.grid
+        && rebuild_if_stale(
+            &contact_params,
+            &mut contacts,
+            &mut build,
+            &b.positions,
+            &b.radii,
+        )
+    {
+        let left = params.0.max_iterations.saturating_sub(report.iterations);
+        let done = report.iterations;
+        let more = RelaxParams {
+            max_iterations: left,
+            warm_start: 0.0,
+            ..params.0
+        };
+        report = b.relaxer.relax(
+            &mut b.positions,
+            &mut b.displacements,
+            &b.radii,
+            &b.masses,
+            &contacts.0,
+            &more,
+        );
+        report.iterations += done;
+        if left == 0 {
+            break;
+        }
+    }
     stats.iterations = report.iterations;
     stats.total_iterations += u64::from(report.iterations);
     stats.max_overlap = report.max_overlap;
@@ -178,9 +396,10 @@ pub fn compute_contact_forces<V: Vector>(
     }
 }
 
-/// Symplectic Euler on [`Force`]: velocities, then positions.
+/// Symplectic Euler on [`Force`] (with the medium's drag, if any): velocities, then positions.
 pub fn integrate_motion<V: Vector>(
     clock: Res<Clock>,
+    medium: Option<Res<MediumParams>>,
     table: Res<GrainTable>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut grains: Query<(&mut Position<V>, &mut Velocity<V>, &Force<V>, &Mass), With<Grain>>,
@@ -202,6 +421,7 @@ pub fn integrate_motion<V: Vector>(
         &mut b.velocities,
         &b.forces,
         &b.masses,
+        medium.map_or(0.0, |m| m.drag),
         clock.dt(),
     );
     for (k, &e) in table.entities.iter().enumerate() {

@@ -132,13 +132,16 @@ impl Incidence {
     }
 }
 
-/// Contact candidates and their incidence table: what every pair kernel takes.
+/// Contact candidates, their incidence table and an edge colouring: what every pair kernel
+/// takes.
 #[derive(Clone, Debug, Default)]
 pub struct ContactList {
-    /// Candidate pairs, `i < j`.
+    /// Candidate pairs, `i < j`, sorted.
     pub pairs: Vec<Pair>,
     /// Per-grain incidence of `pairs`.
     pub incidence: Incidence,
+    /// Pair indices grouped so that no two pairs of a group share a grain ([`colour_pairs`]).
+    pub colours: Vec<Vec<u32>>,
 }
 
 impl ContactList {
@@ -149,7 +152,12 @@ impl ContactList {
     #[must_use]
     pub fn new(n: usize, pairs: Vec<Pair>) -> Self {
         let incidence = Incidence::new(n, &pairs);
-        Self { pairs, incidence }
+        let colours = colour_pairs(n, &pairs);
+        Self {
+            pairs,
+            incidence,
+            colours,
+        }
     }
 
     /// Every pair of `n` grains.
@@ -205,5 +213,247 @@ mod tests {
         assert_eq!(inc.of(1), &[(0, false), (2, true)]);
         assert_eq!(inc.of(2), &[(1, false), (2, false)]);
         assert_eq!(inc.grains(), 3);
+    }
+}
+
+/// Every pair whose surfaces are closer than `skin` (`|x_i − x_j| < R_i + R_j + skin`), found
+/// with a uniform cell grid: grains are counting-sorted into cells of side `2 R_max + skin`, and
+/// each grain looks at its own and the adjacent cells (9 in 2-D, 27 in 3-D). O(N) for bounded
+/// density. The result is sorted, so it equals the brute-force list exactly.
+///
+/// # Panics
+/// Panics if the slices disagree in length or hold more than `u32::MAX` grains.
+#[must_use]
+pub fn grid_pairs<V: Vector>(positions: &[V], radii: &[f64], skin: f64) -> Vec<Pair> {
+    use rayon::prelude::*;
+    assert_eq!(positions.len(), radii.len());
+    let n = positions.len();
+    if n < 2 {
+        return Vec::new();
+    }
+    let r_max = radii.iter().copied().fold(0.0, f64::max);
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for x in positions {
+        for k in 0..V::DIM {
+            lo[k] = lo[k].min(x.component(k));
+            hi[k] = hi[k].max(x.component(k));
+        }
+    }
+    // Cells no smaller than the reach; coarser if a sparse scene would need too many.
+    let mut cell = (2.0 * r_max + skin).max(f64::MIN_POSITIVE);
+    let budget = (4 * n).max(64) as f64;
+    loop {
+        let count: f64 = (0..V::DIM)
+            .map(|k| ((hi[k] - lo[k]) / cell).floor() + 1.0)
+            .product();
+        if count <= budget {
+            break;
+        }
+        cell *= 2.0;
+    }
+    let dims: Vec<usize> = (0..V::DIM)
+        .map(|k| ((hi[k] - lo[k]) / cell) as usize + 1)
+        .collect();
+    let coord = |x: &V, k: usize| (((x.component(k) - lo[k]) / cell) as usize).min(dims[k] - 1);
+    let linear = |c: &[usize]| {
+        c.iter()
+            .zip(&dims)
+            .rev()
+            .fold(0, |acc, (&ci, &d)| acc * d + ci)
+    };
+    let cells: Vec<usize> = positions
+        .iter()
+        .map(|x| {
+            let c: Vec<usize> = (0..V::DIM).map(|k| coord(x, k)).collect();
+            linear(&c)
+        })
+        .collect();
+    let total: usize = dims.iter().product();
+    let mut start = vec![0u32; total + 1];
+    for &c in &cells {
+        start[c + 1] += 1;
+    }
+    for c in 0..total {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut sorted = vec![0u32; n];
+    for (i, &c) in cells.iter().enumerate() {
+        sorted[fill[c] as usize] = i as u32;
+        fill[c] += 1;
+    }
+    let offsets: Vec<[isize; 3]> = {
+        let r: &[isize] = &[-1, 0, 1];
+        let zs: &[isize] = if V::DIM == 3 { r } else { &[0] };
+        let mut v = Vec::new();
+        for &dz in zs {
+            for &dy in r {
+                for &dx in r {
+                    v.push([dx, dy, dz]);
+                }
+            }
+        }
+        v
+    };
+    let mut pairs: Vec<Pair> = (0..n)
+        .into_par_iter()
+        .with_min_len(1024)
+        .flat_map_iter(|i| {
+            let xi = positions[i];
+            let c: Vec<usize> = (0..V::DIM).map(|k| coord(&xi, k)).collect();
+            let mut found = Vec::new();
+            for off in &offsets {
+                let mut nc = [0usize; 3];
+                let mut inside = true;
+                for k in 0..V::DIM {
+                    let v = c[k] as isize + off[k];
+                    if v < 0 || v >= dims[k] as isize {
+                        inside = false;
+                        break;
+                    }
+                    nc[k] = v as usize;
+                }
+                if !inside {
+                    continue;
+                }
+                let cell_index = linear(&nc[..V::DIM]);
+                for &j in &sorted[start[cell_index] as usize..start[cell_index + 1] as usize] {
+                    let j = j as usize;
+                    if j > i && (xi - positions[j]).length() < radii[i] + radii[j] + skin {
+                        found.push([i as u32, j as u32]);
+                    }
+                }
+            }
+            found
+        })
+        .collect();
+    pairs.par_sort_unstable();
+    pairs
+}
+
+/// Every pair with `|x_i − x_j| < R_i + R_j + skin`, by brute force: the reference the grid must
+/// reproduce.
+#[must_use]
+pub fn pairs_within_brute_force<V: Vector>(positions: &[V], radii: &[f64], skin: f64) -> Vec<Pair> {
+    all_pairs(positions.len())
+        .into_iter()
+        .filter(|&[i, j]| {
+            let (i, j) = (i as usize, j as usize);
+            (positions[i] - positions[j]).length() < radii[i] + radii[j] + skin
+        })
+        .collect()
+}
+
+/// A greedy edge colouring of `pairs`: no two pairs of one colour share a grain, so a colour's
+/// pairs can be projected in parallel. Returns the pair indices grouped by colour, in order.
+#[must_use]
+pub fn colour_pairs(n: usize, pairs: &[Pair]) -> Vec<Vec<u32>> {
+    // Colours used at each grain, as a bitmask (more than 64 falls back to a list scan).
+    let mut used: Vec<u64> = vec![0; n];
+    let mut overflow: Vec<Vec<u32>> = Vec::new();
+    let mut colours: Vec<Vec<u32>> = Vec::new();
+    for (p, &[i, j]) in pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let taken = used[i] | used[j];
+        let c = if taken != u64::MAX {
+            (!taken).trailing_zeros() as usize
+        } else {
+            // Rare: a grain with 64+ candidates. Find the first colour free at both.
+            if overflow.is_empty() {
+                overflow = vec![Vec::new(); n];
+            }
+            (64..)
+                .find(|c| {
+                    !overflow[i].contains(&(*c as u32)) && !overflow[j].contains(&(*c as u32))
+                })
+                .expect("some colour is free")
+        };
+        if c < 64 {
+            used[i] |= 1 << c;
+            used[j] |= 1 << c;
+        } else {
+            overflow[i].push(c as u32);
+            overflow[j].push(c as u32);
+        }
+        if colours.len() <= c {
+            colours.resize(c + 1, Vec::new());
+        }
+        colours[c].push(p as u32);
+    }
+    colours
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+    use crate::budding::uniform;
+    use crate::math::{DVec2, DVec3};
+
+    fn scatter<V: Vector>(n: usize, side: f64, seed: u64) -> (Vec<V>, Vec<f64>) {
+        let x = (0..n)
+            .map(|k| V::from_fn(|c| side * uniform(seed, k as u64, c as u32, 0)))
+            .collect();
+        let r = (0..n)
+            .map(|k| 0.05 + 0.5 * uniform(seed, k as u64, 9, 1))
+            .collect();
+        (x, r)
+    }
+
+    #[test]
+    fn grid_finds_exactly_the_brute_force_pairs() {
+        for seed in 0..20 {
+            let (x, r) = scatter::<DVec2>(300, 12.0, seed);
+            for skin in [1e-9, 0.1, 0.7] {
+                assert_eq!(
+                    grid_pairs(&x, &r, skin),
+                    pairs_within_brute_force(&x, &r, skin),
+                    "seed {seed}"
+                );
+            }
+            let (x, r) = scatter::<DVec3>(300, 6.0, seed);
+            assert_eq!(
+                grid_pairs(&x, &r, 0.2),
+                pairs_within_brute_force(&x, &r, 0.2),
+                "3-D seed {seed}"
+            );
+        }
+    }
+
+    #[test]
+    fn grid_handles_sparse_and_degenerate_scenes() {
+        // Far-flung grains force coarser cells; coincident grains share one cell.
+        let x = vec![
+            DVec2::ZERO,
+            DVec2::new(1e6, 0.0),
+            DVec2::new(0.5, 0.0),
+            DVec2::ZERO,
+        ];
+        let r = vec![0.3, 0.3, 0.3, 0.0];
+        assert_eq!(
+            grid_pairs(&x, &r, 0.01),
+            pairs_within_brute_force(&x, &r, 0.01)
+        );
+        assert!(grid_pairs::<DVec2>(&[DVec2::ZERO], &[1.0], 0.1).is_empty());
+    }
+
+    #[test]
+    fn colours_share_no_grain() {
+        let (x, r) = scatter::<DVec2>(500, 8.0, 3);
+        let pairs = grid_pairs(&x, &r, 0.2);
+        let colours = colour_pairs(x.len(), &pairs);
+        let mut seen = 0;
+        for colour in &colours {
+            let mut grains = std::collections::HashSet::new();
+            for &p in colour {
+                let [i, j] = pairs[p as usize];
+                assert!(
+                    grains.insert(i) && grains.insert(j),
+                    "two pairs of a colour share a grain"
+                );
+            }
+            seen += colour.len();
+        }
+        assert_eq!(seen, pairs.len());
     }
 }

@@ -14,6 +14,7 @@
 //! | [`integrate`] | explicit integrators |
 //! | [`reference`](mod@reference) | closed-form references |
 
+pub mod budding;
 pub mod forces;
 pub mod geometry;
 pub mod growth;

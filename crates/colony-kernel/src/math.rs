@@ -48,6 +48,10 @@ pub trait Vector:
     #[must_use]
     fn component(self, k: usize) -> f64;
 
+    /// Builds a vector from its components `f(0), …, f(DIM − 1)`.
+    #[must_use]
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self;
+
     /// Builds a vector from exactly `DIM` components; `None` if the slice has another length.
     #[must_use]
     fn try_from_slice(components: &[f64]) -> Option<Self>;
@@ -67,6 +71,27 @@ pub trait Vector:
     /// Volume of a ball of this dimension with radius `r`: π r² in 2-D, 4/3 π r³ in 3-D.
     #[must_use]
     fn ball_volume(r: f64) -> f64;
+
+    /// A unit vector uniformly distributed on the circle (2-D, angle `2πu`) or the sphere
+    /// (3-D, `z = 2u − 1`, azimuth `2πv`) for `u, v` uniform in `[0, 1)`.
+    #[must_use]
+    fn unit_from_uniforms(u: f64, v: f64) -> Self;
+
+    /// The unit vector at `angle` from the unit vector `self`, turned about it by `u ∈ [0, 1)`:
+    /// in 2-D the sign of the rotation (`u < ½` counter-clockwise), in 3-D the azimuth `2πu`.
+    #[must_use]
+    fn tilt(self, angle: f64, u: f64) -> Self;
+
+    /// `self / |self|`, or the first axis for a zero or non-finite vector.
+    #[must_use]
+    fn normalize_or_x(self) -> Self {
+        let l = self.length();
+        if l > 0.0 && l.is_finite() {
+            self * (1.0 / l)
+        } else {
+            Self::UNIT_X
+        }
+    }
 }
 
 impl Vector for DVec2 {
@@ -82,6 +107,10 @@ impl Vector for DVec2 {
         self[k]
     }
 
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+        DVec2::new(f(0), f(1))
+    }
+
     fn try_from_slice(components: &[f64]) -> Option<Self> {
         match components {
             [x, y] => Some(DVec2::new(*x, *y)),
@@ -91,6 +120,16 @@ impl Vector for DVec2 {
 
     fn ball_volume(r: f64) -> f64 {
         std::f64::consts::PI * r * r
+    }
+
+    fn unit_from_uniforms(u: f64, _v: f64) -> Self {
+        let (s, c) = (std::f64::consts::TAU * u).sin_cos();
+        DVec2::new(c, s)
+    }
+
+    fn tilt(self, angle: f64, u: f64) -> Self {
+        let a = if u < 0.5 { angle } else { -angle };
+        DVec2::from_angle(a).rotate(self)
     }
 }
 
@@ -107,6 +146,10 @@ impl Vector for DVec3 {
         self[k]
     }
 
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+        DVec3::new(f(0), f(1), f(2))
+    }
+
     fn try_from_slice(components: &[f64]) -> Option<Self> {
         match components {
             [x, y, z] => Some(DVec3::new(*x, *y, *z)),
@@ -116,6 +159,20 @@ impl Vector for DVec3 {
 
     fn ball_volume(r: f64) -> f64 {
         4.0 / 3.0 * std::f64::consts::PI * r * r * r
+    }
+
+    fn unit_from_uniforms(u: f64, v: f64) -> Self {
+        let z = 2.0 * u - 1.0;
+        let rho = (1.0 - z * z).max(0.0).sqrt();
+        let (s, c) = (std::f64::consts::TAU * v).sin_cos();
+        DVec3::new(rho * c, rho * s, z)
+    }
+
+    fn tilt(self, angle: f64, u: f64) -> Self {
+        let (e1, e2) = self.any_orthonormal_pair();
+        let (s, c) = (std::f64::consts::TAU * u).sin_cos();
+        let perp = e1 * c + e2 * s;
+        (self * angle.cos() + perp * angle.sin()).normalize_or_x()
     }
 }
 
@@ -141,6 +198,20 @@ mod tests {
     fn mass_in_3d_is_four_thirds_pi_rho_r_cubed() {
         let m = ball_mass::<DVec3>(0.5, 3.0);
         assert!((m - 3.0 * 4.0 / 3.0 * PI * 0.125).abs() < 1e-15);
+    }
+
+    #[test]
+    fn tilt_keeps_unit_length_and_turns_by_the_angle() {
+        let a = <DVec3 as Vector>::unit_from_uniforms(0.3, 0.7);
+        assert!((a.length() - 1.0).abs() < 1e-15);
+        for u in [0.0, 0.25, 0.9] {
+            let b = a.tilt(0.5, u);
+            assert!((b.length() - 1.0).abs() < 1e-15);
+            assert!((Vector::dot(a, b) - 0.5f64.cos()).abs() < 1e-14);
+        }
+        let c = <DVec2 as Vector>::unit_from_uniforms(0.25, 0.0);
+        assert!((c - DVec2::Y).length() < 1e-15);
+        assert!((c.tilt(std::f64::consts::FRAC_PI_2, 0.1) + DVec2::X).length() < 1e-15);
     }
 
     #[test]

@@ -1,33 +1,85 @@
 //! The implicit overlap relaxation of seed Eqs. (9)–(12), generalised from one pair to many.
 //!
-//! Each sweep visits every contact pair with overlap `ξ > 0` and moves its two grains apart
-//! along the normal by `α ξ`, grain `i` by the share `m_j / (m_i + m_j)` and grain `j` by
-//! `m_i / (m_i + m_j)`, so `m_i Δx_i + m_j Δx_j = 0`: momentum of the induced motion is conserved
-//! pair by pair (seed Eq. 12). Sweeps repeat until the largest overlap is at most the tolerance.
+//! Every method moves the two grains of an overlapping pair apart along their normal, grain `i`
+//! by the share `m_j / (m_i + m_j)` and grain `j` by `m_i / (m_i + m_j)` of the separation, so
+//! `m_i Δx_i + m_j Δx_j = 0`: the momentum of the induced motion is conserved pair by pair (seed
+//! Eq. 12). They differ in how the pairs are visited and what is remembered:
 //!
-//! Parallelism without races or order-dependence: the per-pair terms are computed in parallel
-//! into a slot per pair, then each grain gathers its own terms in the fixed order of its
-//! [`Incidence`] list. Every floating-point sum is therefore performed in the same order on one
-//! thread or many, and the result is bit-identical whatever the thread count.
+//! | [`Method`] | visits | remembers |
+//! |---|---|---|
+//! | `Jacobi` | all pairs at once from the same positions (the seed's program) | nothing |
+//! | `JacobiAveraged` | as `Jacobi`, each pair's move divided by its grains' overlapping contacts | nothing |
+//! | `GaussSeidel` | pairs colour by colour, each seeing the moves before it | nothing |
+//! | `Pgs` | as `GaussSeidel` | each pair's accumulated separation `μ ≥ 0` |
+//!
+//! A projection that only ever pushes reaches *a* non-overlapping state, not the least-displacement
+//! one: over-pushed grains stay apart. `Pgs` is projected Gauss–Seidel on the dual of
+//! `min Σ m |x − x₀|²` subject to no overlap: it accumulates each pair's separation and may take
+//! it back (`μ` is clamped at zero, not reset), which is Dykstra's correction of alternating
+//! projections, so it converges to the least-displacement state; its test also requires that no
+//! pair holding a separation is left with a gap. Its `μ` is warm-started from the last call.
+//!
+//! Determinism: `Jacobi` computes per-pair terms in parallel into a slot per pair, then each grain
+//! gathers its own in the fixed order of its [`Incidence`](crate::geometry::Incidence) list. The coloured methods update the
+//! pairs of one colour in parallel, and pairs of one colour share no grain, so no value is ever
+//! written by two tasks or read while written. Every floating-point operation happens in the same
+//! order on one thread or many: results are bit-identical whatever the thread count.
+
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
+use crate::geometry::{ContactList, Pair, normal_and_distance};
 use crate::math::Vector;
 
 /// Work smaller than this many items runs on the calling thread (rayon splitting costs more).
 const MIN_PARALLEL_LEN: usize = 4096;
+/// The same for the pairs of one colour.
+const MIN_COLOUR_LEN: usize = 2048;
+
+/// How the sweeps visit the pairs (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Method {
+    /// All pairs at once, the seed's program.
+    #[default]
+    Jacobi,
+    /// Jacobi with each grain's move averaged over its overlapping contacts.
+    JacobiAveraged,
+    /// Colour-by-colour pair projections; `factor > 1` is SOR.
+    GaussSeidel,
+    /// Projected Gauss–Seidel with accumulated, retractable separations and warm start.
+    Pgs,
+}
 
 /// Settings of one relaxation (one time step's implicit step).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RelaxParams {
-    /// Stop once the largest overlap is at most this length.
+    /// Stop once the largest overlap is at most this length (and, for `Pgs`, no pair holding a
+    /// separation has a gap above it).
     pub tolerance: f64,
     /// Give up (and report non-convergence) after this many sweeps.
     pub max_iterations: u32,
     /// The relaxation factor `α` of the seed's program: the fraction of each overlap removed per
-    /// sweep (1 removes a lone pair's overlap in one sweep).
+    /// sweep (1 removes a lone pair's overlap in one sweep); above 1, over-relaxation.
     pub factor: f64,
+    /// How the sweeps visit the pairs.
+    pub method: Method,
+    /// `Pgs` only: the fraction of the last call's separations applied before the first sweep.
+    pub warm_start: f64,
+}
+
+impl RelaxParams {
+    /// The seed's settings: Jacobi, `α`, no warm start.
+    #[must_use]
+    pub fn jacobi(tolerance: f64, max_iterations: u32, factor: f64) -> Self {
+        Self {
+            tolerance,
+            max_iterations,
+            factor,
+            method: Method::Jacobi,
+            warm_start: 0.0,
+        }
+    }
 }
 
 /// What a relaxation did.
@@ -39,7 +91,9 @@ pub struct RelaxReport {
     pub max_overlap: f64,
     /// The pair with that overlap (first in pair order on ties), if any overlaps.
     pub worst_pair: Option<Pair>,
-    /// Whether `max_overlap <= tolerance` was reached within `max_iterations`.
+    /// `Pgs`: the largest gap of a pair that still holds a separation (0 for other methods).
+    pub max_held_gap: f64,
+    /// Whether the tolerance was reached within `max_iterations`.
     pub converged: bool,
 }
 
@@ -64,21 +118,78 @@ struct PairMove<V> {
     share_j: f64,
 }
 
-/// Reusable buffers of the relaxation (no allocation per sweep).
-#[derive(Clone, Debug, Default)]
+/// Vectors shared by the tasks of one colour: each component is an `AtomicU64` holding `f64`
+/// bits. Pairs of one colour touch disjoint grains, so relaxed loads and stores never race; the
+/// end of each colour's parallel loop orders it before the next colour.
+struct SharedVectors {
+    bits: Vec<AtomicU64>,
+}
+
+impl SharedVectors {
+    fn from<V: Vector>(v: &[V]) -> Self {
+        Self {
+            bits: v
+                .iter()
+                .flat_map(|x| (0..V::DIM).map(move |k| AtomicU64::new(x.component(k).to_bits())))
+                .collect(),
+        }
+    }
+
+    fn get<V: Vector>(&self, k: usize) -> V {
+        V::from_fn(|c| f64::from_bits(self.bits[k * V::DIM + c].load(Ordering::Relaxed)))
+    }
+
+    fn set<V: Vector>(&self, k: usize, x: V) {
+        for c in 0..V::DIM {
+            self.bits[k * V::DIM + c].store(x.component(c).to_bits(), Ordering::Relaxed);
+        }
+    }
+
+    fn write_into<V: Vector>(&self, out: &mut [V]) {
+        for (k, x) in out.iter_mut().enumerate() {
+            *x = self.get(k);
+        }
+    }
+}
+
+/// Reusable buffers and the warm-start memory of the relaxation.
+#[derive(Debug, Default)]
 pub struct Relaxer<V> {
     moves: Vec<PairMove<V>>,
+    /// `JacobiAveraged`: overlapping contacts per grain.
+    counts: Vec<u32>,
+    /// `Pgs`: accumulated separation of each pair, in `pairs` order.
+    mu: Vec<f64>,
+    /// The pairs `mu` belongs to.
+    mu_pairs: Vec<Pair>,
 }
 
 impl<V: Vector> Relaxer<V> {
     /// An empty relaxer; buffers grow on first use.
     #[must_use]
     pub fn new() -> Self {
-        Self { moves: Vec::new() }
+        Self {
+            moves: Vec::new(),
+            counts: Vec::new(),
+            mu: Vec::new(),
+            mu_pairs: Vec::new(),
+        }
+    }
+
+    /// Forgets the warm-start memory.
+    pub fn reset(&mut self) {
+        self.mu.clear();
+        self.mu_pairs.clear();
+    }
+
+    /// The accumulated separations of the last `Pgs` call, in the order of its pairs.
+    #[must_use]
+    pub fn separations(&self) -> (&[Pair], &[f64]) {
+        (&self.mu_pairs, &self.mu)
     }
 
     /// Relaxes `positions` in place until every pair's overlap is at most `params.tolerance`,
-    /// and writes each grain's total move into `displacements`.
+    /// and adds each grain's total move to `displacements`.
     ///
     /// The displacements are summed from the moves themselves, not taken as `x_end − x_start`,
     /// so the induced momentum `Σ m Δx` cancels to the round-off of the moves (~1e-16 of them)
@@ -96,12 +207,30 @@ impl<V: Vector> Relaxer<V> {
         contacts: &ContactList,
         params: &RelaxParams,
     ) -> RelaxReport {
-        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
         assert_eq!(positions.len(), radii.len());
         assert_eq!(positions.len(), masses.len());
         assert_eq!(positions.len(), displacements.len());
-        assert_eq!(incidence.grains(), positions.len());
-        displacements.fill(V::ZERO);
+        assert_eq!(contacts.grains(), positions.len());
+        match params.method {
+            Method::Jacobi | Method::JacobiAveraged => {
+                self.relax_jacobi(positions, displacements, radii, masses, contacts, params)
+            }
+            Method::GaussSeidel | Method::Pgs => {
+                self.relax_coloured(positions, displacements, radii, masses, contacts, params)
+            }
+        }
+    }
+
+    fn relax_jacobi(
+        &mut self,
+        positions: &mut [V],
+        displacements: &mut [V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        params: &RelaxParams,
+    ) -> RelaxReport {
+        let pairs = &contacts.pairs[..];
         self.moves.clear();
         self.moves.resize(
             pairs.len(),
@@ -111,6 +240,7 @@ impl<V: Vector> Relaxer<V> {
                 share_j: 0.0,
             },
         );
+        let averaged = params.method == Method::JacobiAveraged;
         let mut iterations = 0;
         loop {
             let (worst, worst_index) = self.measure(positions, radii, masses, pairs, params.factor);
@@ -120,10 +250,11 @@ impl<V: Vector> Relaxer<V> {
                     iterations,
                     max_overlap: worst,
                     worst_pair,
+                    max_held_gap: 0.0,
                     converged: worst <= params.tolerance,
                 };
             }
-            self.apply(positions, displacements, incidence);
+            self.apply(positions, displacements, contacts, averaged);
             iterations += 1;
         }
     }
@@ -159,8 +290,43 @@ impl<V: Vector> Relaxer<V> {
         (worst, (worst > 0.0).then_some(index))
     }
 
-    /// Moves every grain by the sum of its pairs' shares, gathered in incidence order.
-    fn apply(&self, positions: &mut [V], displacements: &mut [V], incidence: &Incidence) {
+    /// Moves every grain by the sum of its pairs' shares, gathered in incidence order. If
+    /// `averaged`, each pair's separation is divided by the larger overlapping-contact count of
+    /// its two grains: both grains of a pair scale alike, so momentum stays conserved (dividing
+    /// each grain's sum by its own count would not).
+    fn apply(
+        &mut self,
+        positions: &mut [V],
+        displacements: &mut [V],
+        contacts: &ContactList,
+        averaged: bool,
+    ) {
+        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
+        if averaged {
+            let moves = &self.moves;
+            self.counts.clear();
+            self.counts.resize(positions.len(), 0);
+            self.counts
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_PARALLEL_LEN)
+                .for_each(|(k, c)| {
+                    *c = incidence
+                        .of(k)
+                        .iter()
+                        .filter(|(p, _)| moves[*p as usize].separation != V::ZERO)
+                        .count() as u32;
+                });
+            let counts = &self.counts;
+            self.moves
+                .par_iter_mut()
+                .zip(pairs.par_iter())
+                .with_min_len(MIN_PARALLEL_LEN)
+                .for_each(|(mv, &[i, j])| {
+                    let c = counts[i as usize].max(counts[j as usize]).max(1);
+                    mv.separation = mv.separation * (1.0 / f64::from(c));
+                });
+        }
         let moves = &self.moves;
         positions
             .par_iter_mut()
@@ -181,6 +347,174 @@ impl<V: Vector> Relaxer<V> {
                 *d += dx;
             });
     }
+
+    /// Carries the accumulated separations over to a new pair list (pairs present in both keep
+    /// theirs, new pairs start at zero). Both lists are sorted.
+    fn remap(&mut self, pairs: &[Pair]) {
+        if self.mu_pairs == pairs {
+            return;
+        }
+        let mut mu = vec![0.0; pairs.len()];
+        let mut k = 0;
+        for (p, pair) in pairs.iter().enumerate() {
+            while k < self.mu_pairs.len() && self.mu_pairs[k] < *pair {
+                k += 1;
+            }
+            if k < self.mu_pairs.len() && self.mu_pairs[k] == *pair {
+                mu[p] = self.mu[k];
+            }
+        }
+        self.mu = mu;
+        self.mu_pairs = pairs.to_vec();
+    }
+
+    fn relax_coloured(
+        &mut self,
+        positions: &mut [V],
+        displacements: &mut [V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        params: &RelaxParams,
+    ) -> RelaxReport {
+        let pairs = &contacts.pairs[..];
+        let retract = params.method == Method::Pgs;
+        if retract {
+            self.remap(pairs);
+        } else {
+            self.mu.clear();
+            self.mu.resize(pairs.len(), 0.0);
+        }
+        let x = SharedVectors::from(positions);
+        let d = SharedVectors::from(displacements);
+        let mu: Vec<AtomicU64> = self
+            .mu
+            .iter()
+            .map(|m| AtomicU64::new(m.to_bits()))
+            .collect();
+        let omega = params.factor;
+
+        // One pass over the colours; `target(μ, c)` gives a pair's new accumulated separation
+        // from its old one and its current gap `c` (negative: overlap).
+        let pass = |target: &(dyn Fn(f64, f64) -> f64 + Sync)| {
+            for colour in &contacts.colours {
+                colour
+                    .par_iter()
+                    .with_min_len(MIN_COLOUR_LEN)
+                    .for_each(|&p| {
+                        let p = p as usize;
+                        let [i, j] = pairs[p];
+                        let (i, j) = (i as usize, j as usize);
+                        let (xi, xj): (V, V) = (x.get(i), x.get(j));
+                        let (n, dist) = normal_and_distance(xi, xj);
+                        let gap = dist - radii[i] - radii[j];
+                        let old = f64::from_bits(mu[p].load(Ordering::Relaxed));
+                        let new = target(old, gap);
+                        let delta = new - old;
+                        if delta != 0.0 {
+                            let (si, sj) = shares(masses[i], masses[j]);
+                            let (di, dj) = (n * (delta * si), n * (delta * sj));
+                            x.set(i, xi + di);
+                            x.set(j, xj - dj);
+                            d.set(i, d.get::<V>(i) + di);
+                            d.set(j, d.get::<V>(j) - dj);
+                        }
+                        mu[p].store(new.to_bits(), Ordering::Relaxed);
+                    });
+            }
+        };
+        // Warm start: re-apply a fraction of the last separations along the current normals,
+        // colour by colour; the sweeps may take all of it back.
+        if retract {
+            let beta = params.warm_start.max(0.0);
+            for colour in &contacts.colours {
+                colour
+                    .par_iter()
+                    .with_min_len(MIN_COLOUR_LEN)
+                    .for_each(|&p| {
+                        let p = p as usize;
+                        let start = beta * f64::from_bits(mu[p].load(Ordering::Relaxed));
+                        if start > 0.0 {
+                            let [i, j] = pairs[p];
+                            let (i, j) = (i as usize, j as usize);
+                            let (xi, xj): (V, V) = (x.get(i), x.get(j));
+                            let (n, _) = normal_and_distance(xi, xj);
+                            let (si, sj) = shares(masses[i], masses[j]);
+                            let (di, dj) = (n * (start * si), n * (start * sj));
+                            x.set(i, xi + di);
+                            x.set(j, xj - dj);
+                            d.set(i, d.get::<V>(i) + di);
+                            d.set(j, d.get::<V>(j) - dj);
+                        }
+                        mu[p].store(start.max(0.0).to_bits(), Ordering::Relaxed);
+                    });
+            }
+        }
+        let sweep = |old: f64, gap: f64| {
+            if retract {
+                (old - omega * gap).max(0.0)
+            } else if gap < 0.0 {
+                old - omega * gap
+            } else {
+                old
+            }
+        };
+        let mut iterations = 0;
+        let report = loop {
+            let (worst, worst_index, held) = measure_coloured::<V>(&x, &mu, radii, pairs, retract);
+            let done = worst <= params.tolerance && held <= params.tolerance;
+            if done || iterations >= params.max_iterations {
+                break RelaxReport {
+                    iterations,
+                    max_overlap: worst,
+                    worst_pair: worst_index.map(|p| pairs[p]),
+                    max_held_gap: held,
+                    converged: done,
+                };
+            }
+            pass(&sweep);
+            iterations += 1;
+        };
+        x.write_into(positions);
+        d.write_into(displacements);
+        if retract {
+            self.mu = mu
+                .iter()
+                .map(|m| f64::from_bits(m.load(Ordering::Relaxed)))
+                .collect();
+        }
+        report
+    }
+}
+
+/// Largest overlap (with its pair) and, if `held`, the largest gap of a pair holding a
+/// separation.
+fn measure_coloured<V: Vector>(
+    x: &SharedVectors,
+    mu: &[AtomicU64],
+    radii: &[f64],
+    pairs: &[Pair],
+    held: bool,
+) -> (f64, Option<usize>, f64) {
+    let (worst, index, gap) = pairs
+        .par_iter()
+        .enumerate()
+        .with_min_len(MIN_PARALLEL_LEN)
+        .map(|(p, &[i, j])| {
+            let (i, j) = (i as usize, j as usize);
+            let dist = (x.get::<V>(i) - x.get::<V>(j)).length();
+            let c = dist - radii[i] - radii[j];
+            let holds = held && f64::from_bits(mu[p].load(Ordering::Relaxed)) > 0.0;
+            ((-c).max(0.0), p, if holds { c.max(0.0) } else { 0.0 })
+        })
+        .reduce(
+            || (0.0, usize::MAX, 0.0),
+            |a, b| {
+                let (w, i) = pick_worst((a.0, a.1), (b.0, b.1));
+                (w, i, a.2.max(b.2))
+            },
+        );
+    (worst, (worst > 0.0).then_some(index), gap)
 }
 
 /// Associative, commutative choice of the larger overlap, lower index on ties: any reduction
@@ -209,11 +543,7 @@ mod tests {
     use crate::math::{DVec2, DVec3, ball_mass};
 
     fn params(factor: f64) -> RelaxParams {
-        RelaxParams {
-            tolerance: 1e-12,
-            max_iterations: 10_000,
-            factor,
-        }
+        RelaxParams::jacobi(1e-12, 10_000, factor)
     }
 
     fn relax_all<V: Vector>(x: &mut [V], r: &[f64], m: &[f64], p: &RelaxParams) -> RelaxReport {
@@ -292,16 +622,72 @@ mod tests {
         let r = [1.0, 1.0, 1.0];
         let m = [1.0, 1.0, 1.0];
         let mut x = [DVec2::ZERO, DVec2::new(0.5, 0.0), DVec2::new(1.0, 0.0)];
-        let p = RelaxParams {
-            tolerance: 1e-12,
-            max_iterations: 2,
-            factor: 0.1,
-        };
+        let p = RelaxParams::jacobi(1e-12, 2, 0.1);
         let rep = relax_all(&mut x, &r, &m, &p);
         assert!(!rep.converged);
         assert_eq!(rep.iterations, 2);
         assert!(rep.max_overlap > 1e-12);
         assert!(rep.worst_pair.is_some());
+    }
+
+    fn chain(method: Method, factor: f64) -> (Vec<DVec2>, RelaxReport) {
+        // Three equal discs in a row, each neighbour pair overlapping by 0.5.
+        let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let p = RelaxParams {
+            method,
+            ..RelaxParams::jacobi(1e-12, 10_000, factor)
+        };
+        let rep = relax_all(&mut x, &[1.0; 3], &[1.0; 3], &p);
+        (x, rep)
+    }
+
+    #[test]
+    fn pgs_reaches_the_least_displacement_state_even_over_relaxed() {
+        // min sum |dx|^2 with no overlap: the middle disc stays, the outer ones move out by 0.5.
+        let expected = [-0.5, 1.5, 3.5];
+        for factor in [1.0, 1.5] {
+            let (x, rep) = chain(Method::Pgs, factor);
+            assert!(rep.converged && rep.max_held_gap <= 1e-12, "{rep:?}");
+            for k in 0..3 {
+                assert!(
+                    (x[k].x - expected[k]).abs() < 1e-11,
+                    "factor {factor}: {x:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn push_only_projections_over_relaxed_leave_gaps() {
+        // SOR on pure pushes overshoots and can never pull the grains back together: it ends
+        // non-overlapping but spread wider than the least-displacement state.
+        let (x, rep) = chain(Method::GaussSeidel, 1.9);
+        assert!(rep.converged);
+        let spread = x[2].x - x[0].x;
+        assert!(spread > 4.0 + 1e-3, "spread {spread}: no gap left?");
+        let (x, _) = chain(Method::Pgs, 1.9);
+        assert!((x[2].x - x[0].x - 4.0).abs() < 1e-11);
+    }
+
+    #[test]
+    fn pgs_warm_start_is_taken_back_when_not_needed() {
+        // Solve once; then the same overlap-free state with a full warm start must return to it.
+        let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0)];
+        let contacts = ContactList::all_pairs(2);
+        let p = RelaxParams {
+            method: Method::Pgs,
+            warm_start: 1.0,
+            ..RelaxParams::jacobi(1e-12, 100, 1.0)
+        };
+        let mut relaxer = Relaxer::new();
+        let mut d = vec![DVec2::ZERO; 2];
+        relaxer.relax(&mut x, &mut d, &[1.0; 2], &[1.0; 2], &contacts, &p);
+        let settled = x.clone();
+        let mut d = vec![DVec2::ZERO; 2];
+        let rep = relaxer.relax(&mut x, &mut d, &[1.0; 2], &[1.0; 2], &contacts, &p);
+        assert!(rep.converged);
+        assert!((x[0] - settled[0]).length() < 1e-12 && (x[1] - settled[1]).length() < 1e-12);
+        assert!(d[0].length() < 1e-12, "the warm start was not taken back");
     }
 
     #[test]
@@ -345,6 +731,7 @@ mod parity {
 
     fn relax_on(
         threads: usize,
+        method: Method,
         x0: &[DVec2],
         r: &[f64],
         m: &[f64],
@@ -362,11 +749,16 @@ mod parity {
             let mut x = x0.to_vec();
             let mut d = vec![DVec2::ZERO; x.len()];
             let params = RelaxParams {
-                tolerance: 1e-9,
-                max_iterations: 200,
-                factor: 0.5,
+                method,
+                warm_start: 1.0,
+                ..RelaxParams::jacobi(1e-9, 60, 0.5)
             };
-            let report = Relaxer::new().relax(&mut x, &mut d, r, m, &contacts, &params);
+            let mut relaxer = Relaxer::new();
+            let mut report = relaxer.relax(&mut x, &mut d, r, m, &contacts, &params);
+            // A second call exercises the warm start.
+            report.iterations += relaxer
+                .relax(&mut x, &mut d, r, m, &contacts, &params)
+                .iterations;
             (x, d, report)
         })
     }
@@ -374,23 +766,33 @@ mod parity {
     #[test]
     fn one_and_two_threads_agree_bit_for_bit() {
         let (x0, r, m) = cluster(5000);
-        let (x1, d1, rep1) = relax_on(1, &x0, &r, &m);
-        let (x2, d2, rep2) = relax_on(2, &x0, &r, &m);
-        assert_eq!(rep1, rep2);
-        assert!(rep1.iterations > 10, "a real multi-sweep relaxation");
-        let bits = |v: &[DVec2]| {
-            v.iter()
-                .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&x1), bits(&x2));
-        assert_eq!(bits(&d1), bits(&d2));
-        // Momentum of the induced motion cancels to round-off of the moves.
-        let p = momentum(&m, &d1);
-        let scale: f64 = m.iter().zip(&d1).map(|(m, d)| m * d.length()).sum();
-        assert!(
-            p.length() <= 1e-12 * scale,
-            "momentum {p:?} against scale {scale}"
-        );
+        for method in [
+            Method::Jacobi,
+            Method::JacobiAveraged,
+            Method::GaussSeidel,
+            Method::Pgs,
+        ] {
+            let (x1, d1, rep1) = relax_on(1, method, &x0, &r, &m);
+            let (x2, d2, rep2) = relax_on(2, method, &x0, &r, &m);
+            assert_eq!(rep1, rep2, "{method:?}");
+            assert!(
+                rep1.iterations > 10,
+                "{method:?}: a real multi-sweep relaxation"
+            );
+            let bits = |v: &[DVec2]| {
+                v.iter()
+                    .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&x1), bits(&x2), "{method:?}");
+            assert_eq!(bits(&d1), bits(&d2), "{method:?}");
+            // Momentum of the induced motion cancels to round-off of the moves.
+            let p = momentum(&m, &d1);
+            let scale: f64 = m.iter().zip(&d1).map(|(m, d)| m * d.length()).sum();
+            assert!(
+                p.length() <= 1e-12 * scale,
+                "{method:?}: momentum {p:?} against scale {scale}"
+            );
+        }
     }
 }

@@ -55,6 +55,18 @@ pub struct Scenario {
     /// An explicit contact force; absent: not scheduled.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_force: Option<ContactForceSpec>,
+    /// Budding; absent: no grain buds and the budding stage is empty.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budding: Option<BuddingSpec>,
+    /// Contact detection.
+    #[serde(default)]
+    pub contacts: ContactsSpec,
+    /// A viscous medium; absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub medium: Option<MediumSpec>,
+    /// Nutrient-limited growth; absent: every grain grows.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nutrients: Option<NutrientSpec>,
     /// Where and how often to write.
     #[serde(default)]
     pub output: OutputSpec,
@@ -103,6 +115,128 @@ pub struct GrainSpec {
     /// Lineage: generations since the founders; default 0.
     #[serde(default)]
     pub generation: u32,
+    /// Lineage: when the grain was born as a bud; absent for founders.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub birth_time: Option<f64>,
+    /// Budding record (buds made, last site, own axis); default: has not budded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bud_state: Option<BudStateSpec>,
+}
+
+/// A grain's budding record, as `final.json` writes it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BudStateSpec {
+    /// Buds produced so far; default 0.
+    #[serde(default)]
+    pub buds: u32,
+    /// Unit direction of the last bud; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_site: Option<Vec<f64>>,
+    /// The grain's own axis (a bud's direction from its mother at birth); default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<Vec<f64>>,
+}
+
+/// Bud-site patterns.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BudPattern {
+    /// Uniform random directions (seeded).
+    #[default]
+    Random,
+    /// Next to the previous bud site.
+    Axial,
+    /// Alternating poles.
+    Bipolar,
+}
+
+/// Budding.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BuddingSpec {
+    /// Time between a mother's buds (> 0). Required.
+    pub period: f64,
+    /// Time from maturity to the first bud (≥ 0); default 0.
+    #[serde(default)]
+    pub delay: f64,
+    /// Where buds go; default `"random"`.
+    #[serde(default)]
+    pub pattern: BudPattern,
+    /// Growth of every bud. Required.
+    pub daughter: DaughterSpec,
+    /// Budding stops once the colony has this many grains (the run goes on to `t_end`);
+    /// default: no cap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_grains: Option<u64>,
+}
+
+/// How a bud grows (from radius 0 at its birth).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaughterSpec {
+    /// Growth duration (≥ 0). Required.
+    pub mature_time: f64,
+    /// Final radius (> 0). Required.
+    pub max_radius: f64,
+}
+
+/// How contact candidates are found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Detection {
+    /// All pairs for scenes without budding of at most `ALL_PAIRS_MAX` grains, else the grid.
+    #[default]
+    Auto,
+    /// Every pair: exact, no rebuild criterion, O(N²).
+    AllPairs,
+    /// A uniform cell grid with a skin, rebuilt on a displacement criterion.
+    Grid,
+}
+
+/// Scenes without budding of at most this many grains use all pairs under `"auto"`.
+pub const ALL_PAIRS_MAX: usize = 64;
+
+/// Contact detection.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactsSpec {
+    /// `"auto"` (default), `"all_pairs"` or `"grid"`.
+    #[serde(default)]
+    pub detection: Detection,
+    /// Verlet skin of the grid, as a fraction of the largest radius (> 0); default 0.25.
+    #[serde(default = "default_skin")]
+    pub skin: f64,
+}
+
+fn default_skin() -> f64 {
+    0.25
+}
+
+impl Default for ContactsSpec {
+    fn default() -> Self {
+        Self {
+            detection: Detection::Auto,
+            skin: default_skin(),
+        }
+    }
+}
+
+/// A viscous medium.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MediumSpec {
+    /// Linear drag coefficient `c` (force per speed, ≥ 0): `F = −c v`. Required.
+    pub drag: f64,
+}
+
+/// Nutrient-limited growth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NutrientSpec {
+    /// Only grains whose centre lies within this distance of the colony's edge grow and bud
+    /// (> 0); the edge is the largest distance of a grain's surface from the centre of mass.
+    pub growth_layer: f64,
 }
 
 /// The growth law of seed Eq. (5).
@@ -145,10 +279,29 @@ pub enum MassWeighting {
     Midpoint,
 }
 
+/// The relaxation solvers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Solver {
+    /// The seed's pair projection, all pairs at once (Jacobi), `factor` of each overlap.
+    Jacobi,
+    /// Jacobi with each grain's move averaged over its active contacts.
+    JacobiAveraged,
+    /// Pair projections in graph-colour order (Gauss-Seidel; `factor` > 1 is SOR).
+    GaussSeidel,
+    /// Projected Gauss-Seidel on the least-displacement problem linearised at the step's start,
+    /// with accumulated (and so retractable) separations, warm-started from the last step.
+    #[default]
+    Pgs,
+}
+
 /// The implicit overlap relaxation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RelaxationSpec {
+    /// The solver; default `"pgs"`.
+    #[serde(default)]
+    pub solver: Solver,
     /// Largest overlap accepted before the explicit step (> 0); default 1e-10.
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
@@ -180,6 +333,7 @@ impl Default for RelaxationSpec {
             max_iterations: default_max_iterations(),
             factor: default_factor(),
             mass_weighting: MassWeighting::default(),
+            solver: Solver::default(),
         }
     }
 }

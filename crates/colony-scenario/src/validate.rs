@@ -208,6 +208,85 @@ impl Scenario {
                 );
             }
         }
+        if let Some(b) = &self.budding {
+            finite("budding.period", b.period)?;
+            if b.period <= 0.0 {
+                return fail(
+                    "budding.period",
+                    format!("the budding period must be positive, found {}", b.period),
+                );
+            }
+            finite("budding.delay", b.delay)?;
+            if b.delay < 0.0 {
+                return fail(
+                    "budding.delay",
+                    format!("the delay cannot be negative, found {}", b.delay),
+                );
+            }
+            finite("budding.daughter.mature_time", b.daughter.mature_time)?;
+            if b.daughter.mature_time < 0.0 {
+                return fail(
+                    "budding.daughter.mature_time",
+                    format!(
+                        "the growth duration cannot be negative, found {}",
+                        b.daughter.mature_time
+                    ),
+                );
+            }
+            finite("budding.daughter.max_radius", b.daughter.max_radius)?;
+            if b.daughter.max_radius <= 0.0 {
+                return fail(
+                    "budding.daughter.max_radius",
+                    format!(
+                        "a bud's final radius must be positive, found {}",
+                        b.daughter.max_radius
+                    ),
+                );
+            }
+            if b.max_grains == Some(0) {
+                return fail("budding.max_grains", "expected at least 1 grain, found 0");
+            }
+        }
+        finite("contacts.skin", self.contacts.skin)?;
+        if self.contacts.skin <= 0.0 {
+            return fail(
+                "contacts.skin",
+                format!("the skin must be positive, found {}", self.contacts.skin),
+            );
+        }
+        if let Some(m) = &self.medium {
+            finite("medium.drag", m.drag)?;
+            if m.drag < 0.0 {
+                return fail(
+                    "medium.drag",
+                    format!("the drag cannot be negative, found {}", m.drag),
+                );
+            }
+        }
+        if let Some(n) = &self.nutrients {
+            finite("nutrients.growth_layer", n.growth_layer)?;
+            if n.growth_layer <= 0.0 {
+                return fail(
+                    "nutrients.growth_layer",
+                    format!(
+                        "the growth layer must be positive, found {}",
+                        n.growth_layer
+                    ),
+                );
+            }
+        }
+        for (k, g) in self.grains.iter().enumerate() {
+            if let Some(state) = &g.bud_state {
+                for (name, v) in [("last_site", &state.last_site), ("axis", &state.axis)] {
+                    if let Some(v) = v {
+                        vector(&format!("grains[{k}].bud_state.{name}"), v, self.dimension)?;
+                    }
+                }
+            }
+            if let Some(t) = g.birth_time {
+                finite(&format!("grains[{k}].birth_time"), t)?;
+            }
+        }
         if self.output.every == Some(0) {
             return fail(
                 "output.every",
