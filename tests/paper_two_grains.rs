@@ -172,6 +172,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         Solver::JacobiAveraged,
         Solver::GaussSeidel,
         Solver::Pgs,
+        Solver::Multilevel,
     ] {
         let mut s = base.clone();
         s.relaxation.as_mut().unwrap().solver = solver;
@@ -184,7 +185,10 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
             }
             // The warm start predicts linear growth exactly: sweeps only where growth starts and
             // stops.
-            Solver::Pgs => assert!(sweeps <= 4, "pgs took {sweeps} sweeps"),
+            // (Multilevel smooths the grains with pgs first, and a lone pair needs no more.)
+            Solver::Pgs | Solver::Multilevel => {
+                assert!(sweeps <= 4, "{solver:?} took {sweeps} sweeps")
+            }
         }
         finals.push(t.rows.last().unwrap().tracked[0].position[0]);
     }

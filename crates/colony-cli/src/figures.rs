@@ -395,16 +395,31 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         ..Panel::default()
     };
     let sweeps = |r: &crate::simulate::Row| f64::from(r.iterations);
+    let with_solver = |solver| {
+        let mut s = paper.clone();
+        if let Some(r) = &mut s.relaxation {
+            r.solver = solver;
+        }
+        s
+    };
     let panel_d = Panel {
         title: "(d) relaxation sweeps per step (paper scene, dt = 1e-3)".into(),
         x_label: "t".into(),
         y_label: "sweeps".into(),
-        curves: vec![Curve::new(
-            "factor 1",
-            series(&run(paper)?, sweeps),
-            PALETTE[0],
-            Mark::Line,
-        )],
+        curves: vec![
+            Curve::new(
+                "jacobi, factor 1 (the seed's)",
+                series(&run(&with_solver(Solver::Jacobi))?, sweeps),
+                PALETTE[0],
+                Mark::Line,
+            ),
+            Curve::new(
+                "pgs, warm-started (default)",
+                series(&run(&with_solver(Solver::Pgs))?, sweeps),
+                PALETTE[1],
+                Mark::Line,
+            ),
+        ],
         ..Panel::default()
     };
     plot::save_panels(

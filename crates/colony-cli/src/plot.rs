@@ -386,8 +386,19 @@ pub fn save_panels(
     root.present().map_err(err)
 }
 
-/// A colour per generation, cycling through [`PALETTE`].
+/// A colour per generation, cycling through [`PALETTE`] (for a handful of series).
 #[must_use]
 pub fn generation_color(generation: u32) -> RGBColor {
     PALETTE[generation as usize % PALETTE.len()]
+}
+
+/// Viridis from the oldest (`0`, dark) to the youngest generation (`max`, yellow).
+#[must_use]
+pub fn generation_gradient(generation: u32, max: u32) -> RGBColor {
+    let h = if max == 0 {
+        0.0
+    } else {
+        f64::from(generation) / f64::from(max)
+    };
+    ViridisRGB::get_color(h.clamp(0.0, 1.0))
 }

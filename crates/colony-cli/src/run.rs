@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::CliError;
 use crate::output::{GrainsFile, SeriesWriter, write_json};
-use crate::plot::{self, Curve, Disc, Mark, Panel, generation_color};
+use crate::plot::{self, Curve, Disc, Mark, Panel};
 
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize)]
@@ -178,13 +178,14 @@ fn draw_run<V: Vector>(
     series: &[SeriesRow<V>],
 ) -> Result<(), CliError> {
     let io = |e: String| CliError::Io(e);
+    let max_generation = grains.iter().map(|g| g.generation).max().unwrap_or(0);
     let discs: Vec<Disc> = grains
         .iter()
         .map(|g| Disc {
             x: g.position.component(0),
             y: g.position.component(1),
             r: g.radius,
-            color: generation_color(g.generation),
+            color: plot::generation_gradient(g.generation, max_generation),
         })
         .collect();
     let projection = if V::DIM == 3 {
@@ -200,7 +201,7 @@ fn draw_run<V: Vector>(
             &root,
             &format!("{name}{projection}"),
             &format!(
-                "t = {time}, {} grains, coloured by generation",
+                "t = {time}, {} grains, coloured by generation (dark: 0, yellow: {max_generation})",
                 grains.len()
             ),
             &discs,

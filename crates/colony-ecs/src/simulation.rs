@@ -187,6 +187,7 @@ impl<V: Vector> Simulation<V> {
                     Solver::JacobiAveraged => Method::JacobiAveraged,
                     Solver::GaussSeidel => Method::GaussSeidel,
                     Solver::Pgs => Method::Pgs,
+                    Solver::Multilevel => Method::Multilevel,
                 },
                 warm_start: 1.0,
             }));

@@ -20,6 +20,7 @@ pub mod geometry;
 pub mod growth;
 pub mod integrate;
 pub mod math;
+pub mod multilevel;
 pub mod reference;
 pub mod relaxation;
 

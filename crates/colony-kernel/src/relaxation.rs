@@ -49,7 +49,16 @@ pub enum Method {
     GaussSeidel,
     /// Projected Gauss–Seidel with accumulated, retractable separations and warm start.
     Pgs,
+    /// `Pgs` on the grains plus rigid-cluster coarse levels (see [`crate::multilevel`]).
+    Multilevel,
 }
+
+/// `Multilevel`: `Pgs` sweeps on the grains per cycle.
+pub const MULTILEVEL_FINE_SWEEPS: u32 = 2;
+/// `Multilevel`: sweeps per coarse level per cycle.
+pub const MULTILEVEL_COARSE_SWEEPS: u32 = 2;
+/// `Multilevel`: the finest clusters are cells of this many largest diameters.
+pub const MULTILEVEL_CELL_DIAMETERS: f64 = 2.0;
 
 /// Settings of one relaxation (one time step's implicit step).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,6 +102,9 @@ pub struct RelaxReport {
     pub worst_pair: Option<Pair>,
     /// `Pgs`: the largest gap of a pair that still holds a separation (0 for other methods).
     pub max_held_gap: f64,
+    /// Work done, in pair visits (a sweep over `P` pairs is `P`; coarse levels count their
+    /// crossing pairs): the fair measure of cost between methods.
+    pub pair_visits: u64,
     /// Whether the tolerance was reached within `max_iterations`.
     pub converged: bool,
 }
@@ -218,7 +230,61 @@ impl<V: Vector> Relaxer<V> {
             Method::GaussSeidel | Method::Pgs => {
                 self.relax_coloured(positions, displacements, radii, masses, contacts, params)
             }
+            Method::Multilevel => {
+                self.relax_multilevel(positions, displacements, radii, masses, contacts, params)
+            }
         }
+    }
+
+    /// Sawtooth cycles: `Pgs` sweeps on the grains, then a few sweeps on each coarse level from
+    /// fine to coarse, until the grains' test passes. `iterations` counts the grain sweeps.
+    fn relax_multilevel(
+        &mut self,
+        positions: &mut [V],
+        displacements: &mut [V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        params: &RelaxParams,
+    ) -> RelaxReport {
+        let r_max = radii.iter().copied().fold(0.0, f64::max);
+        let cell = MULTILEVEL_CELL_DIAMETERS * 2.0 * r_max;
+        let mut fine = RelaxParams {
+            method: Method::Pgs,
+            max_iterations: MULTILEVEL_FINE_SWEEPS.min(params.max_iterations),
+            ..*params
+        };
+        let mut report =
+            self.relax_coloured(positions, displacements, radii, masses, contacts, &fine);
+        if report.converged {
+            return report;
+        }
+        let levels = crate::multilevel::build_hierarchy(positions, masses, contacts, cell);
+        let mut mu: Vec<Vec<f64>> = levels.iter().map(|l| vec![0.0; l.pairs.len()]).collect();
+        let mut sweeps = report.iterations;
+        let mut visits = report.pair_visits;
+        fine.warm_start = 0.0;
+        while !report.converged && sweeps < params.max_iterations {
+            for (level, mu) in levels.iter().zip(&mut mu) {
+                visits += crate::multilevel::relax_level(
+                    level,
+                    positions,
+                    displacements,
+                    radii,
+                    &contacts.pairs,
+                    mu,
+                    params.factor,
+                    MULTILEVEL_COARSE_SWEEPS,
+                );
+            }
+            fine.max_iterations = MULTILEVEL_FINE_SWEEPS.min(params.max_iterations - sweeps);
+            report = self.relax_coloured(positions, displacements, radii, masses, contacts, &fine);
+            sweeps += report.iterations;
+            visits += report.pair_visits;
+        }
+        report.iterations = sweeps;
+        report.pair_visits = visits;
+        report
     }
 
     fn relax_jacobi(
@@ -251,6 +317,7 @@ impl<V: Vector> Relaxer<V> {
                     max_overlap: worst,
                     worst_pair,
                     max_held_gap: 0.0,
+                    pair_visits: u64::from(iterations) * pairs.len() as u64,
                     converged: worst <= params.tolerance,
                 };
             }
@@ -469,6 +536,7 @@ impl<V: Vector> Relaxer<V> {
                     max_overlap: worst,
                     worst_pair: worst_index.map(|p| pairs[p]),
                     max_held_gap: held,
+                    pair_visits: u64::from(iterations) * pairs.len() as u64,
                     converged: done,
                 };
             }
@@ -771,6 +839,7 @@ mod parity {
             Method::JacobiAveraged,
             Method::GaussSeidel,
             Method::Pgs,
+            Method::Multilevel,
         ] {
             let (x1, d1, rep1) = relax_on(1, method, &x0, &r, &m);
             let (x2, d2, rep2) = relax_on(2, method, &x0, &r, &m);

@@ -293,6 +293,9 @@ pub enum Solver {
     /// with accumulated (and so retractable) separations, warm-started from the last step.
     #[default]
     Pgs,
+    /// `pgs` on the grains with rigid-cluster coarse levels that carry a jammed colony's
+    /// expansion in a few cycles.
+    Multilevel,
 }
 
 /// The implicit overlap relaxation.
