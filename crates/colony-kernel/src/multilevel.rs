@@ -233,10 +233,10 @@ pub fn relax_level<V: Vector>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ball_mass;
     use crate::geometry::grid_pairs;
     use crate::math::DVec2;
     use crate::relaxation::{Method, RelaxParams, Relaxer, momentum};
-    use crate::ball_mass;
 
     #[test]
     fn hierarchy_coarsens_until_no_neighbours() {
