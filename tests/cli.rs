@@ -278,3 +278,105 @@ fn outputs_are_bit_identical_on_one_and_two_threads_and_across_reruns() {
         );
     }
 }
+
+#[test]
+fn validate_checks_every_file_and_names_the_bad_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let good = repo("scenarios/paper_two_grains.json");
+    let bad = write(
+        tmp.path(),
+        "bad.json",
+        &paper_text().replace("\"dt\": 0.001", "\"dt\": -1"),
+    );
+    let o = colony(tmp.path(), &["validate", good.to_str().unwrap()], None);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ok (2-D, 2 grains, 1000 steps)"));
+    let o = colony(
+        tmp.path(),
+        &["validate", good.to_str().unwrap(), &bad],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.json: time.dt (line 4, column"), "{err}");
+    assert!(!tmp.path().join("out").exists());
+}
+
+#[test]
+fn an_earlier_run_is_not_mixed_with_a_new_one_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = write(
+        tmp.path(),
+        "s.json",
+        &paper_text().replace("\"t_end\": 1.0", "\"t_end\": 0.1"),
+    );
+    assert!(
+        colony(tmp.path(), &["run", &scen, "--out", "o"], None)
+            .status
+            .success()
+    );
+    let o = colony(tmp.path(), &["run", &scen, "--out", "o"], None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("pass --force"));
+    std::fs::write(tmp.path().join("o/notes.txt"), "mine").unwrap();
+    let o = colony(tmp.path(), &["run", &scen, "--out", "o", "--force"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("o/notes.txt")).unwrap(),
+        "mine",
+        "--force removes only run outputs"
+    );
+}
+
+#[test]
+fn the_checked_in_schema_is_the_generated_one_and_the_reference_covers_it() {
+    let checked_in = fs::read_to_string(repo("docs/scenario.schema.json")).unwrap();
+    assert_eq!(
+        checked_in,
+        colony::scenario::json_schema(),
+        "run `colony schema > docs/scenario.schema.json`"
+    );
+    let reference = fs::read_to_string(repo("docs/scenario.md")).unwrap();
+    let schema: Value = serde_json::from_str(&checked_in).unwrap();
+    let mut names = Vec::new();
+    let mut collect = |props: &Value| {
+        for k in props.as_object().unwrap().keys() {
+            names.push(k.clone());
+        }
+    };
+    collect(&schema["properties"]);
+    for def in schema["$defs"].as_object().unwrap().values() {
+        if let Some(p) = def.get("properties") {
+            collect(p);
+        }
+    }
+    for name in names {
+        assert!(
+            reference.contains(&format!("`{name}`")),
+            "docs/scenario.md does not document `{name}`"
+        );
+    }
+    // The schema's enums are the scenario's spellings.
+    assert!(checked_in.contains("\"end_of_step\"") && checked_in.contains("\"multilevel\""));
+}
+
+#[test]
+fn plan_prints_stages_and_detection() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = colony(
+        tmp.path(),
+        &[
+            "plan",
+            repo("scenarios/colony_small_2d.json").to_str().unwrap(),
+        ],
+        None,
+    );
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("2. Bud             bud_grains"), "{text}");
+    assert!(
+        text.contains("contact detection: uniform cell grid"),
+        "{text}"
+    );
+    assert!(text.contains("solver pgs"), "{text}");
+}

@@ -65,3 +65,53 @@ fn integration_does_not_run_when_relaxation_fails() {
     assert_eq!(good[1].radius, before[1].radius);
     assert!(failure.to_string().contains("did not converge"));
 }
+
+#[test]
+fn a_colony_scene_schedules_budding_and_the_grid() {
+    let plan = Plan::for_scenario(&scenario("colony_small_2d.json"));
+    assert_eq!(systems(&plan, StepSystems::Bud), ["bud_grains"]);
+    assert!(systems(&plan, StepSystems::DetectContacts)[0].contains("grid"));
+    assert!(plan.components().contains(&"Budding"));
+    assert!(plan.resources().contains(&"BuddingParams"));
+    let paper = Plan::for_scenario(&scenario("paper_two_grains.json"));
+    assert!(!paper.components().contains(&"Budding") && !paper.components().contains(&"Force"));
+    assert!(!paper.resources().contains(&"ContactForceParams"));
+}
+
+#[test]
+fn the_plan_lists_exactly_what_the_world_holds() {
+    for file in [
+        "paper_two_grains.json",
+        "paper_spring_dashpot.json",
+        "colony_small_2d.json",
+    ] {
+        let s = scenario(file);
+        let plan = Plan::for_scenario(&s);
+        let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+        // Step past the first buds, which carry the components a founder may lack.
+        for _ in 0..100 {
+            sim.step().unwrap();
+        }
+        let world = sim.world();
+        // Every grain carries the plan's components but Growth, which only growing grains have.
+        let table = world.resource::<colony::ecs::GrainTable>();
+        let most = table
+            .entities
+            .iter()
+            .map(|&e| world.inspect_entity(e).unwrap().count())
+            .max()
+            .unwrap();
+        assert_eq!(most, plan.components().len(), "{file}: components");
+        // Each of our resource types is in the world exactly when the plan lists it (bevy_ecs
+        // keeps a few resources of its own besides).
+        let present: Vec<_> = world
+            .iter_resources()
+            .filter_map(|(_, info, _)| info.type_id())
+            .collect();
+        let listed = plan.resource_types::<DVec2>();
+        for (name, id) in Plan::all_resource_types::<DVec2>() {
+            let wanted = listed.iter().any(|(_, t)| *t == id);
+            assert_eq!(present.contains(&id), wanted, "{file}: resource {name}");
+        }
+    }
+}

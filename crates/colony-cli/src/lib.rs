@@ -10,10 +10,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod figures;
+pub mod inspect;
 pub mod output;
 pub mod plot;
+pub mod render;
 pub mod run;
 pub mod simulate;
+pub mod vtk;
 
 /// A failure of a command, with its exit code.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +51,12 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// More log output (-v: debug, -vv: trace); `RUST_LOG` overrides.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    /// Only errors.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
 }
 
 /// The subcommands.
@@ -58,6 +67,34 @@ pub enum Command {
         /// The scenario file.
         scenario: PathBuf,
         /// Output directory (default: the scenario's `output.dir`, else `out/<name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace the outputs of an earlier run in the output directory.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Check scenario files without running them.
+    Validate {
+        /// The scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+    },
+    /// Print the JSON Schema of scenario files (docs/scenario.schema.json).
+    Schema,
+    /// Print the schedule a scenario gets: stages, systems, run conditions, detection,
+    /// components and resources.
+    Plan {
+        /// The scenario file.
+        scenario: PathBuf,
+    },
+    /// Draw a run's grains (coloured by a field) and its series plots from its output files.
+    Render {
+        /// The run's output directory.
+        dir: PathBuf,
+        /// Colour the grains by: generation, radius, mass, speed, parent, id.
+        #[arg(long, default_value = "generation")]
+        color_by: String,
+        /// The picture to write (default DIR/render.png).
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -83,6 +120,7 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    init_logging(cli.verbose, cli.quiet);
     match execute(&cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -92,15 +130,56 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Logs go to stderr through `tracing`: warnings by default, `-v` info, `-vv` debug, `-q` errors
+/// only; `RUST_LOG` overrides.
+fn init_logging(verbose: u8, quiet: bool) {
+    let level = match (quiet, verbose) {
+        (true, _) => "error",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .without_time()
+        .try_init();
+}
+
 /// Executes one command.
 ///
 /// # Errors
 /// The command's [`CliError`].
 pub fn execute(command: &Command) -> Result<(), CliError> {
     match command {
-        Command::Run { scenario, out } => {
-            let dir = run::run_file(scenario, out.as_deref())?;
+        Command::Run {
+            scenario,
+            out,
+            force,
+        } => {
+            let dir = run::run_file(scenario, out.as_deref(), *force)?;
             println!("wrote {}", dir.display());
+            Ok(())
+        }
+        Command::Validate { scenarios } => {
+            print!("{}", inspect::validate(scenarios)?);
+            Ok(())
+        }
+        Command::Render { dir, color_by, out } => {
+            for path in render::render(dir, color_by, out.as_deref())? {
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
+        Command::Schema => {
+            print!("{}", colony_scenario::json_schema());
+            Ok(())
+        }
+        Command::Plan { scenario } => {
+            print!("{}", inspect::plan(scenario)?);
             Ok(())
         }
         Command::Figures { scenarios, out } => figures::write_all(scenarios, out),

@@ -366,6 +366,27 @@ pub fn draw_discs(area: &Area<'_>, title: &str, caption: &str, discs: &[Disc]) -
     Ok(())
 }
 
+/// Draws discs into a new 900 × 900 PNG at `path`, through a temporary file and a rename.
+///
+/// # Errors
+/// [`crate::CliError::Io`] if the picture cannot be drawn or written.
+pub fn save_discs(
+    path: &Path,
+    title: &str,
+    caption: &str,
+    discs: &[Disc],
+) -> Result<(), crate::CliError> {
+    let io = crate::CliError::Io;
+    let tmp = crate::output::temporary_name(path);
+    {
+        let root = BitMapBackend::new(&tmp, (900, 900)).into_drawing_area();
+        draw_discs(&root, title, caption, discs).map_err(io)?;
+        root.present()
+            .map_err(|e| crate::CliError::Io(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| crate::CliError::Io(format!("{}: {e}", path.display())))
+}
+
 /// Draws panels in a grid into a new PNG of `size` pixels.
 ///
 /// # Errors

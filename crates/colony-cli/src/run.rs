@@ -3,15 +3,20 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use colony_ecs::{GrainState, SeriesRow, Simulation, StepFailure};
+use colony_ecs::{GrainState, Simulation, StepFailure};
 use colony_kernel::{DVec2, DVec3, Vector};
 use colony_scenario::Scenario;
 use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::CliError;
+use std::io::IsTerminal;
+
+use indicatif::{ProgressBar, ProgressStyle};
+
 use crate::output::{GrainsFile, SeriesWriter, write_json};
-use crate::plot::{self, Curve, Disc, Mark, Panel};
+use crate::plot::{self, Disc};
+use crate::vtk::VtkSeries;
 
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize)]
@@ -53,8 +58,6 @@ pub struct RunResult<V: Vector> {
     pub summary: Summary,
     /// Final grains (the last good state on failure).
     pub grains: Vec<GrainState<V>>,
-    /// Every logged row.
-    pub series: Vec<SeriesRow<V>>,
     /// The failure, if any.
     pub failure: Option<StepFailure>,
 }
@@ -72,9 +75,10 @@ pub fn output_dir(scenario: &Scenario, out: Option<&Path>) -> PathBuf {
 /// # Errors
 /// [`CliError::Input`] for a bad scenario (nothing is written), [`CliError::Physical`] for a
 /// numerical failure (outputs and `last_good.json` are written first), [`CliError::Io`].
-pub fn run_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError> {
+pub fn run_file(path: &Path, out: Option<&Path>, force: bool) -> Result<PathBuf, CliError> {
     let scenario = Scenario::load(path).map_err(|e| CliError::Input(e.to_string()))?;
     let dir = output_dir(&scenario, out);
+    prepare_dir(&dir, force)?;
     let failure = match scenario.dimension {
         2 => run::<DVec2>(&scenario, &dir, true)?.failure,
         _ => run::<DVec3>(&scenario, &dir, true)?.failure,
@@ -87,6 +91,72 @@ pub fn run_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError> {
         ))),
         None => Ok(dir),
     }
+}
+
+/// Files and folders a run writes: what `--force` may remove.
+pub const OUTPUT_NAMES: [&str; 9] = [
+    "summary.json",
+    "final.json",
+    "last_good.json",
+    "series.csv",
+    "colony.png",
+    "series.png",
+    "colony.pvd",
+    "vtk",
+    "checkpoints",
+];
+
+/// Refuses to mix a new run with an earlier one in `dir` unless `force`, which removes the
+/// earlier run's outputs (and nothing else); then checks that `dir` can be written.
+///
+/// # Errors
+/// [`CliError::Input`] if `dir` holds an earlier run and `force` is off, or cannot be written.
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), CliError> {
+    let present: Vec<&str> = OUTPUT_NAMES
+        .iter()
+        .copied()
+        .filter(|n| dir.join(n).exists())
+        .collect();
+    if !present.is_empty() {
+        if !force {
+            return Err(CliError::Input(format!(
+                "{}: holds the outputs of an earlier run ({}); pass --force to replace them, or \
+                 choose another --out",
+                dir.display(),
+                present.join(", ")
+            )));
+        }
+        for name in present {
+            let p = dir.join(name);
+            let removed = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            removed.map_err(|e| CliError::Io(format!("{}: {e}", p.display())))?;
+        }
+    }
+    // Writable? Probe the nearest existing ancestor without creating the directory yet.
+    let mut probe = dir;
+    while !probe.exists() {
+        match probe.parent() {
+            Some(p) if !p.as_os_str().is_empty() => probe = p,
+            _ => {
+                probe = Path::new(".");
+                break;
+            }
+        }
+    }
+    let meta = std::fs::metadata(probe)
+        .map_err(|e| CliError::Input(format!("output.dir {}: {e}", dir.display())))?;
+    if !meta.is_dir() || meta.permissions().readonly() {
+        return Err(CliError::Input(format!(
+            "output.dir {}: {} is not a writable directory",
+            dir.display(),
+            probe.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Runs a validated scenario in dimension `V`, writing outputs into `dir` (and the pictures if
@@ -108,7 +178,26 @@ pub fn run<V: Vector>(
         tracked.first().map_or(0, |r| r.tracked.len()),
     )?;
     series_file.write(&tracked)?;
-    let mut series = tracked;
+    let mut vtk = if scenario.output.vtk {
+        let mut v = VtkSeries::new(dir)?;
+        v.write(0, sim.clock().time, &sim.grains())?;
+        Some(v)
+    } else {
+        None
+    };
+    let png_every = scenario.output.png_every.filter(|_| pictures);
+    if png_every.is_some() {
+        std::fs::create_dir_all(dir.join("png"))
+            .map_err(|e| CliError::Io(format!("{}: {e}", dir.join("png").display())))?;
+    }
+    let progress = progress_bar(sim.steps());
+    tracing::info!(
+        "{}: {} steps, {} grains, plan {:?}",
+        scenario.name(),
+        sim.steps(),
+        scenario.grains.len(),
+        sim.plan()
+    );
     let start = Instant::now();
     let mut failure = None;
     while !sim.is_finished() {
@@ -118,8 +207,29 @@ pub fn run<V: Vector>(
         }
         let rows = sim.drain_series();
         series_file.write(&rows)?;
-        series.extend(rows);
+        let clock = sim.clock();
+        if let Some(v) = &mut vtk
+            && !rows.is_empty()
+        {
+            v.write(clock.step, clock.time, &sim.grains())?;
+        }
+        if let Some(k) = png_every
+            && clock.step.is_multiple_of(k)
+        {
+            let path = dir.join(format!("png/colony_{:08}.png", clock.step));
+            draw_colony(&path, scenario.name(), clock.time, &sim.grains())?;
+        }
+        if clock.step.is_multiple_of(16) || sim.is_finished() {
+            let rate = clock.step as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            progress.set_position(clock.step);
+            progress.set_message(format!(
+                "t = {:.4}  grains {}  {rate:.0} steps/s",
+                clock.time,
+                sim.stats().grains
+            ));
+        }
     }
+    progress.finish_and_clear();
     let wall_time_s = start.elapsed().as_secs_f64();
     series_file.finish()?;
 
@@ -159,12 +269,11 @@ pub fn run<V: Vector>(
     }
     write_json(&dir.join("summary.json"), &summary)?;
     if pictures {
-        draw_run(dir, scenario.name(), time, &grains, &series)?;
+        draw_run(dir, scenario.name(), time, &grains)?;
     }
     Ok(RunResult {
         summary,
         grains,
-        series,
         failure,
     })
 }
@@ -175,7 +284,33 @@ fn draw_run<V: Vector>(
     name: &str,
     time: f64,
     grains: &[GrainState<V>],
-    series: &[SeriesRow<V>],
+) -> Result<(), CliError> {
+    draw_colony(&dir.join("colony.png"), name, time, grains)?;
+    draw_series(dir)
+}
+
+/// A progress bar on stderr, drawn only when stdout is a terminal.
+fn progress_bar(steps: u64) -> ProgressBar {
+    if !std::io::stdout().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The grains to scale, coloured by generation, into the PNG `path` (written atomically).
+///
+/// # Errors
+/// [`CliError::Io`] if the picture cannot be drawn or written.
+pub fn draw_colony<V: Vector>(
+    path: &Path,
+    name: &str,
+    time: f64,
+    grains: &[GrainState<V>],
 ) -> Result<(), CliError> {
     let io = |e: String| CliError::Io(e);
     let max_generation = grains.iter().map(|g| g.generation).max().unwrap_or(0);
@@ -193,8 +328,8 @@ fn draw_run<V: Vector>(
     } else {
         ""
     };
-    let picture = dir.join("colony.png");
-    let tmp = crate::output::temporary_name(&picture);
+    let picture = path;
+    let tmp = crate::output::temporary_name(picture);
     {
         let root = BitMapBackend::new(&tmp, (900, 900)).into_drawing_area();
         plot::draw_discs(
@@ -209,43 +344,13 @@ fn draw_run<V: Vector>(
         .map_err(io)?;
         root.present().map_err(|e| io(e.to_string()))?;
     }
-    std::fs::rename(&tmp, &picture)
-        .map_err(|e| CliError::Io(format!("{}: {e}", picture.display())))?;
+    std::fs::rename(&tmp, picture).map_err(|e| CliError::Io(format!("{}: {e}", picture.display())))
+}
 
-    let pick = |f: &dyn Fn(&SeriesRow<V>) -> f64| -> Vec<(f64, f64)> {
-        series.iter().map(|r| (r.time, f(r))).collect()
-    };
-    let panel = |title: &str, y: &str, points, log_y| Panel {
-        title: title.into(),
-        x_label: "t".into(),
-        y_label: y.into(),
-        curves: vec![Curve::new("", points, plot::PALETTE[0], Mark::Line)],
-        log_y,
-        ..Panel::default()
-    };
-    let panels = [
-        panel("grains", "N", pick(&|r| r.stats.grains as f64), false),
-        panel(
-            "centre of mass (x)",
-            "x_com",
-            pick(&|r| r.stats.centre_of_mass.component(0)),
-            false,
-        ),
-        panel(
-            "largest overlap (zeros not drawn)",
-            "max overlap",
-            pick(&|r| r.stats.max_overlap),
-            true,
-        ),
-        panel(
-            "relaxation sweeps per step",
-            "sweeps",
-            pick(&|r| f64::from(r.iterations)),
-            false,
-        ),
-    ];
-    let path = dir.join("series.png");
-    let tmp = crate::output::temporary_name(&path);
-    plot::save_panels(&tmp, (1200, 800), (2, 2), &panels).map_err(io)?;
-    std::fs::rename(&tmp, &path).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))
+/// `series.png`: the plots of `colony render`, from the `series.csv` just written.
+fn draw_series(dir: &Path) -> Result<(), CliError> {
+    let csv = dir.join("series.csv");
+    let text = std::fs::read_to_string(&csv)
+        .map_err(|e| CliError::Io(format!("{}: {e}", csv.display())))?;
+    crate::render::series_plots(&text, &csv, &dir.join("series.png"))
 }

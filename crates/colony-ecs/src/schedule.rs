@@ -1,5 +1,7 @@
 //! The ordered stages of a step, and the plan that decides which systems a scene gets.
 
+use std::any::TypeId;
+
 use bevy_ecs::prelude::*;
 use colony_kernel::Vector;
 use colony_scenario::{ALL_PAIRS_MAX, Detection, Scenario};
@@ -140,6 +142,103 @@ impl Plan {
                 (stage, systems)
             })
             .collect()
+    }
+
+    /// How contact candidates are found.
+    #[must_use]
+    pub fn detection(&self) -> &'static str {
+        if self.grid {
+            "uniform cell grid with a Verlet skin, rebuilt on a displacement criterion"
+        } else {
+            "all pairs (no grid is built)"
+        }
+    }
+
+    /// The run condition of each stage, if any.
+    #[must_use]
+    pub fn run_condition(stage: StepSystems) -> Option<&'static str> {
+        matches!(stage, StepSystems::Integrate | StepSystems::Log)
+            .then_some("relaxation_converged (every overlap under tolerance)")
+    }
+
+    /// The components grain entities of this scene carry.
+    #[must_use]
+    pub fn components(&self) -> Vec<&'static str> {
+        let mut v = vec![
+            "Grain",
+            "GrainId",
+            "Lineage",
+            "Position",
+            "Velocity",
+            "InducedVelocity",
+            "Radius",
+            "Mass",
+            "RelaxationMass",
+        ];
+        if self.growth {
+            v.push("Growth");
+        }
+        if self.budding {
+            v.push("Budding");
+        }
+        if self.contact_force {
+            v.push("Force");
+        }
+        v
+    }
+
+    /// The resources this scene's world holds.
+    #[must_use]
+    pub fn resources(&self) -> Vec<&'static str> {
+        self.resource_types::<colony_kernel::DVec2>()
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect()
+    }
+
+    /// The resources this scene's world holds, with their types for dimension `V`.
+    #[must_use]
+    pub fn resource_types<V: Vector>(&self) -> Vec<(&'static str, TypeId)> {
+        Self::all_resource_types::<V>()
+            .into_iter()
+            .filter(|(name, _)| match *name {
+                "RelaxationParams" => self.relaxation,
+                "ContactForceParams" => self.contact_force,
+                "BuddingParams" => self.budding,
+                "MediumParams" => self.drag,
+                "NutrientParams" => self.nutrients,
+                _ => true,
+            })
+            .collect()
+    }
+
+    /// Every resource any scene may hold, for dimension `V`.
+    #[must_use]
+    pub fn all_resource_types<V: Vector>() -> Vec<(&'static str, TypeId)> {
+        use crate::resources::*;
+        use crate::systems::StepSnapshot;
+        vec![
+            ("TimeParams", TypeId::of::<TimeParams>()),
+            ("Clock", TypeId::of::<Clock>()),
+            ("MaterialParams", TypeId::of::<MaterialParams>()),
+            ("PlanParams", TypeId::of::<PlanParams>()),
+            ("ContactParams", TypeId::of::<ContactParams>()),
+            ("ContactBuild", TypeId::of::<ContactBuild<V>>()),
+            ("LogParams", TypeId::of::<LogParams>()),
+            ("GrainTable", TypeId::of::<GrainTable>()),
+            ("NextGrainId", TypeId::of::<NextGrainId>()),
+            ("Contacts", TypeId::of::<Contacts>()),
+            ("KernelBuffers", TypeId::of::<KernelBuffers<V>>()),
+            ("RelaxationStats", TypeId::of::<RelaxationStats>()),
+            ("StepStats", TypeId::of::<StepStats<V>>()),
+            ("SeriesBuffer", TypeId::of::<SeriesBuffer<V>>()),
+            ("StepSnapshot", TypeId::of::<StepSnapshot<V>>()),
+            ("RelaxationParams", TypeId::of::<RelaxationParams>()),
+            ("ContactForceParams", TypeId::of::<ContactForceParams>()),
+            ("BuddingParams", TypeId::of::<BuddingParams>()),
+            ("MediumParams", TypeId::of::<MediumParams>()),
+            ("NutrientParams", TypeId::of::<NutrientParams>()),
+        ]
     }
 
     /// Builds the step schedule for dimension `V`.

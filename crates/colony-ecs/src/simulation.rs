@@ -236,10 +236,10 @@ impl<V: Vector> Simulation<V> {
                 seed: scenario.seed,
             });
         }
-        if let Some(m) = &scenario.medium {
+        if let Some(m) = scenario.medium.as_ref().filter(|_| plan.drag) {
             world.insert_resource(MediumParams { drag: m.drag });
         }
-        if let Some(n) = &scenario.nutrients {
+        if let Some(n) = scenario.nutrients.as_ref().filter(|_| plan.nutrients) {
             world.insert_resource(NutrientParams {
                 growth_layer: n.growth_layer,
             });

@@ -23,15 +23,17 @@ use std::fmt;
 use std::path::Path;
 
 use colony_kernel::growth::GrowthLaw;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+pub mod locate;
 mod reference;
 mod validate;
 
 pub use reference::TwoGrainCase;
 
 /// A whole scenario file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// Name of the run; default: the file's stem.
@@ -77,7 +79,7 @@ fn default_density() -> f64 {
 }
 
 /// Time stepping.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSpec {
     /// Time step (> 0). Required.
@@ -90,7 +92,7 @@ pub struct TimeSpec {
 }
 
 /// One grain.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GrainSpec {
     /// Identifier, unique in the scenario; default: the grain's index in `grains`.
@@ -124,7 +126,7 @@ pub struct GrainSpec {
 }
 
 /// A grain's budding record, as `final.json` writes it.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BudStateSpec {
     /// Buds produced so far; default 0.
@@ -139,7 +141,7 @@ pub struct BudStateSpec {
 }
 
 /// Bud-site patterns.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BudPattern {
     /// Uniform random directions (seeded).
@@ -152,7 +154,7 @@ pub enum BudPattern {
 }
 
 /// Budding.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BuddingSpec {
     /// Time between a mother's buds (> 0). Required.
@@ -172,7 +174,7 @@ pub struct BuddingSpec {
 }
 
 /// How a bud grows (from radius 0 at its birth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DaughterSpec {
     /// Growth duration (≥ 0). Required.
@@ -182,7 +184,7 @@ pub struct DaughterSpec {
 }
 
 /// How contact candidates are found.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Detection {
     /// All pairs for scenes without budding of at most `ALL_PAIRS_MAX` grains, else the grid.
@@ -198,7 +200,7 @@ pub enum Detection {
 pub const ALL_PAIRS_MAX: usize = 64;
 
 /// Contact detection.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ContactsSpec {
     /// `"auto"` (default), `"all_pairs"` or `"grid"`.
@@ -223,7 +225,7 @@ impl Default for ContactsSpec {
 }
 
 /// A viscous medium.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MediumSpec {
     /// Linear drag coefficient `c` (force per speed, ≥ 0): `F = −c v`. Required.
@@ -231,7 +233,7 @@ pub struct MediumSpec {
 }
 
 /// Nutrient-limited growth.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NutrientSpec {
     /// Only grains whose centre lies within this distance of the colony's edge grow and bud
@@ -240,7 +242,7 @@ pub struct NutrientSpec {
 }
 
 /// The growth law of seed Eq. (5).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GrowthSpec {
     /// When growth starts; default 0.
@@ -269,7 +271,7 @@ impl GrowthSpec {
 }
 
 /// Which mass a grain's share of a separation is weighted by.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MassWeighting {
     /// The mass at the end of the step (the seed's choice): first order in `dt`.
@@ -280,7 +282,7 @@ pub enum MassWeighting {
 }
 
 /// The relaxation solvers.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Solver {
     /// The seed's pair projection, all pairs at once (Jacobi), `factor` of each overlap.
@@ -299,7 +301,7 @@ pub enum Solver {
 }
 
 /// The implicit overlap relaxation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RelaxationSpec {
     /// The solver; default `"pgs"`.
@@ -342,7 +344,7 @@ impl Default for RelaxationSpec {
 }
 
 /// The contact force models.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ContactModel {
     /// Linear spring-dashpot on the normal overlap.
@@ -350,7 +352,7 @@ pub enum ContactModel {
 }
 
 /// An explicit contact force, integrated by symplectic Euler.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ContactForceSpec {
     /// The model; only `"spring_dashpot"`. Required.
@@ -363,7 +365,7 @@ pub struct ContactForceSpec {
 }
 
 /// Outputs.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     /// Output directory; default `out/<name>`. `--out` overrides it.
@@ -372,6 +374,12 @@ pub struct OutputSpec {
     /// Write a `series.csv` row every this many steps (≥ 1), and always after the last; default 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub every: Option<u64>,
+    /// Also write `ParaView` snapshots (`vtk/*.vtp` and `colony.pvd`) at those steps; default false.
+    #[serde(default)]
+    pub vtk: bool,
+    /// Also draw `png/colony_NNNNNNNN.png` every this many steps (≥ 1); default: only at the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub png_every: Option<u64>,
 }
 
 impl OutputSpec {
@@ -423,6 +431,16 @@ impl fmt::Display for ScenarioError {
 
 impl std::error::Error for ScenarioError {}
 
+/// The JSON Schema of a scenario file (draft 2020-12), generated from these types; editors use
+/// it for completion and checking. `docs/scenario.schema.json` is this, kept in sync by a test.
+#[must_use]
+pub fn json_schema() -> String {
+    let schema = schemars::schema_for!(Scenario);
+    let mut text = serde_json::to_string_pretty(&schema).expect("a schema serialises");
+    text.push('\n');
+    text
+}
+
 impl Scenario {
     /// Reads, parses and validates a scenario file.
     ///
@@ -460,8 +478,8 @@ impl Scenario {
             .validate()
             .map_err(|(path, message)| ScenarioError {
                 file: file.to_string(),
+                location: locate::locate(text, &path),
                 path,
-                location: None,
                 message,
                 kind: ErrorKind::Invalid,
             })?;
@@ -497,7 +515,10 @@ impl Scenario {
 fn parse_error(file: &str, path: &str, e: &serde_json::Error) -> ScenarioError {
     let suffix = format!(" at line {} column {}", e.line(), e.column());
     let full = e.to_string();
-    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    let mut message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    if let Some(hint) = locate::suggestion(&message) {
+        message = format!("{message}; {hint}");
+    }
     // serde_path_to_error writes "." for the root and "?" for a segment it could not name.
     let path = path.trim_end_matches('?').trim_end_matches('.').to_string();
     ScenarioError {

@@ -86,6 +86,25 @@ fn missing_field_is_named_with_its_path() {
 }
 
 #[test]
+fn unknown_field_suggests_the_closest_name() {
+    let e = err(&PAPER.replace("\"density\": 1.0", "\"densty\": 1.0"));
+    assert!(e.message.ends_with("did you mean `density`?"), "{e}");
+}
+
+#[test]
+fn validation_errors_carry_line_and_column() {
+    let e = err(&PAPER.replace("\"radius\": 0.1 }", "\"radius\": -0.1 }"));
+    assert_eq!(e.location, Some((7, 41)), "{e}");
+    let e = err(&PAPER.replace("0.001", "-0.001"));
+    assert_eq!(e.location, Some((4, 19)), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("s.json: time.dt (line 4, column 19): "),
+        "{e}"
+    );
+}
+
+#[test]
 fn wrong_dimension_vector_is_rejected() {
     let e = err(&PAPER.replace("[1.1, 0.0]", "[1.1, 0.0, 0.0]"));
     assert_eq!(e.path, "grains[1].position");
