@@ -30,6 +30,8 @@ pub mod locate;
 mod reference;
 mod validate;
 
+pub use validate::{MAX_GRAINS, MAX_STEPS};
+
 pub use reference::TwoGrainCase;
 
 /// A whole scenario file.
@@ -508,7 +510,7 @@ impl Scenario {
         let span = (self.time.t_end - self.time.t_start) / self.time.dt;
         // A span within round-off of a whole number of steps takes that many, not one more.
         let n = (span * (1.0 - 1e-12)).ceil();
-        n.max(1.0) as u64
+        n.clamp(1.0, MAX_STEPS as f64) as u64
     }
 }
 

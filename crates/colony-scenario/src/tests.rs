@@ -183,3 +183,26 @@ fn missing_file_is_an_io_error() {
         "{e}"
     );
 }
+
+#[test]
+fn astronomically_long_runs_and_huge_colonies_are_refused() {
+    let e = err(&PAPER.replace("\"dt\": 0.001", "\"dt\": 1e-12"));
+    assert_eq!(e.path, "time.dt");
+    assert!(e.message.contains("at most 1e9"), "{e}");
+    let colony = r#"{"dimension": 2, "time": {"dt": 0.1, "t_end": 100.0},
+        "grains": [{"position": [0, 0], "radius": 1}],
+        "budding": {"period": 1.0, "daughter": {"mature_time": 0.5, "max_radius": 1}}}"#;
+    let e = err(colony);
+    assert_eq!(e.path, "budding.max_grains");
+    assert!(e.message.contains("set budding.max_grains"), "{e}");
+    let capped = colony.replace(
+        "\"max_radius\": 1}}",
+        "\"max_radius\": 1}, \"max_grains\": 1000}",
+    );
+    assert!(Scenario::from_json(&capped, "c.json").is_ok());
+    let e = err(&colony.replace(
+        "\"max_radius\": 1}}",
+        "\"max_radius\": 1}, \"max_grains\": 1000000000000}",
+    ));
+    assert_eq!(e.path, "budding.max_grains");
+}

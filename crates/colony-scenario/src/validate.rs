@@ -6,6 +6,11 @@ use crate::Scenario;
 
 type Check = Result<(), (String, String)>;
 
+/// The longest run a scenario may ask for, in steps.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+/// The most grains a scenario may ask for (founders plus every bud it could make).
+pub const MAX_GRAINS: u64 = 100_000_000;
+
 fn fail(path: impl Into<String>, message: impl Into<String>) -> Check {
     Err((path.into(), message.into()))
 }
@@ -73,6 +78,17 @@ impl Scenario {
                 format!(
                     "the end time must come after the start time {}, found {}",
                     t.t_start, t.t_end
+                ),
+            );
+        }
+        let steps = ((t.t_end - t.t_start) / t.dt).ceil();
+        if steps.is_nan() || steps > MAX_STEPS as f64 {
+            return fail(
+                "time.dt",
+                format!(
+                    "the run asks for {steps:e} steps of {} from {} to {}; at most {MAX_STEPS:e} \
+                     are allowed (raise dt or shorten the run)",
+                    t.dt, t.t_start, t.t_end
                 ),
             );
         }
@@ -245,6 +261,20 @@ impl Scenario {
             }
             if b.max_grains == Some(0) {
                 return fail("budding.max_grains", "expected at least 1 grain, found 0");
+            }
+            // Every grain buds at most once a period: the colony at most doubles per period.
+            let doublings = ((t.t_end - t.t_start) / b.period).ceil() + 1.0;
+            let bound = self.grains.len() as f64 * doublings.exp2();
+            let cap = b.max_grains.map_or(f64::INFINITY, |m| m as f64);
+            if bound.min(cap) > MAX_GRAINS as f64 {
+                return fail(
+                    "budding.max_grains",
+                    format!(
+                        "the colony could reach {:e} grains by t_end; at most {MAX_GRAINS:e} are \
+                         allowed (set budding.max_grains, or shorten the run)",
+                        bound.min(cap)
+                    ),
+                );
             }
         }
         finite("contacts.skin", self.contacts.skin)?;

@@ -1,0 +1,176 @@
+//! The scenario loader on arbitrary input: bytes, JSON values, and mutations of a real scenario.
+//! No input may panic, hang or allocate without bound; an accepted scenario sets up and steps.
+//! Runs a fixed number of cases from a fixed seed, so CI time is bounded; the hand-made corpus of
+//! awkward inputs is `tests/fuzz_corpus/`, and proptest keeps any failure it finds in
+//! `tests/fuzz.proptest-regressions`.
+
+mod common;
+
+use colony::ecs::Simulation;
+use colony::kernel::{DVec2, DVec3};
+use colony::scenario::Scenario;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+use serde_json::Value;
+
+/// Loads `text`; if accepted, sets it up and takes a few steps (never more than the scenario
+/// asks for), which must not panic either.
+fn exercise(text: &str) -> bool {
+    let Ok(mut s) = Scenario::from_json(text, "fuzz.json") else {
+        return false;
+    };
+    // Keep accepted scenes small enough to step here.
+    if s.grains.len() > 200 {
+        return true;
+    }
+    if let Some(b) = &mut s.budding {
+        b.max_grains = Some(b.max_grains.unwrap_or(64).min(64));
+    }
+    let steps = s.steps().min(5);
+    match s.dimension {
+        2 => {
+            let mut sim = Simulation::<DVec2>::new(&s).expect("a valid scenario sets up");
+            for _ in 0..steps {
+                if sim.step().is_err() {
+                    break;
+                }
+            }
+        }
+        _ => {
+            let mut sim = Simulation::<DVec3>::new(&s).expect("a valid scenario sets up");
+            for _ in 0..steps {
+                if sim.step().is_err() {
+                    break;
+                }
+            }
+        }
+    }
+    true
+}
+
+fn runner(cases: u32) -> TestRunner {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]))
+}
+
+#[test]
+fn the_corpus_never_panics() {
+    let dir = common::repo("tests/fuzz_corpus");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let bytes = std::fs::read(&path).unwrap();
+        let _ = exercise(&String::from_utf8_lossy(&bytes));
+        // Through the file path too, as the CLI reads it.
+        let _ = Scenario::load(&path);
+        n += 1;
+    }
+    assert!(n >= 10, "the corpus has {n} files");
+}
+
+#[test]
+fn arbitrary_bytes_never_panic() {
+    runner(2000)
+        .run(&proptest::collection::vec(any::<u8>(), 0..512), |bytes| {
+            let _ = exercise(&String::from_utf8_lossy(&bytes));
+            Ok(())
+        })
+        .unwrap();
+}
+
+fn json_value() -> impl Strategy<Value = Value> {
+    let leaf = prop_oneof![
+        Just(Value::Null),
+        any::<bool>().prop_map(Value::Bool),
+        any::<f64>()
+            .prop_map(|f| serde_json::Number::from_f64(f).map_or(Value::Null, Value::Number)),
+        (-5i64..5).prop_map(Value::from),
+        "[a-z_]{0,12}".prop_map(Value::String),
+    ];
+    leaf.prop_recursive(4, 64, 8, |inner| {
+        prop_oneof![
+            proptest::collection::vec(inner.clone(), 0..6).prop_map(Value::Array),
+            proptest::collection::btree_map("[a-z_]{1,12}", inner, 0..6)
+                .prop_map(|m| Value::Object(m.into_iter().collect())),
+        ]
+    })
+}
+
+#[test]
+fn arbitrary_json_values_never_panic() {
+    runner(1000)
+        .run(&json_value(), |v| {
+            let _ = exercise(&v.to_string());
+            Ok(())
+        })
+        .unwrap();
+}
+
+/// The paper scenario with one value replaced at a random place by a random value.
+#[test]
+fn mutated_scenarios_never_panic() {
+    let base: Value = serde_json::from_str(&common::paper_text()).unwrap();
+    let colony: Value = serde_json::from_str(
+        &std::fs::read_to_string(common::repo("scenarios/colony_small_2d.json")).unwrap(),
+    )
+    .unwrap();
+    let factors = prop_oneof![
+        Just(0.0),
+        Just(-1.0),
+        Just(0.5),
+        Just(2.0),
+        Just(1e-300),
+        Just(1e300),
+        -10.0..10.0f64
+    ];
+    let strategy = (any::<bool>(), any::<u64>(), json_value(), factors, 0..3u8);
+    let accepted = std::cell::Cell::new(0u32);
+    runner(1500)
+        .run(&strategy, |(which, pick, replacement, factor, kind)| {
+            let mut v = if which { base.clone() } else { colony.clone() };
+            // Walk to a pseudo-random node and replace it.
+            let mut node = &mut v;
+            let mut choice = pick;
+            loop {
+                let len = match node {
+                    Value::Object(m) => m.len(),
+                    Value::Array(a) => a.len(),
+                    _ => 0,
+                };
+                if len == 0 || choice % 3 == 0 {
+                    break;
+                }
+                let k = (choice as usize / 3) % len;
+                choice /= 7;
+                node = match node {
+                    Value::Object(m) => m.values_mut().nth(k).unwrap(),
+                    Value::Array(a) => &mut a[k],
+                    _ => unreachable!(),
+                };
+            }
+            match (kind, node.as_f64()) {
+                // Scale a number: the most common kind of bad value.
+                (0 | 1, Some(x)) => {
+                    *node =
+                        serde_json::Number::from_f64(x * factor).map_or(Value::Null, Value::Number);
+                }
+                _ => *node = replacement,
+            }
+            if exercise(&v.to_string()) {
+                accepted.set(accepted.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    // Many mutations keep the scenario valid (a new name, a replaced output block...), so the
+    // simulation itself is exercised too.
+    assert!(
+        accepted.get() > 50,
+        "only {} mutated scenarios were accepted",
+        accepted.get()
+    );
+}
