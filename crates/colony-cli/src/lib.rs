@@ -2,7 +2,8 @@
 //!
 //! Exit codes: `0` success; `1` an output could not be written; `2` bad input (an unreadable,
 //! malformed or invalid scenario, or bad arguments); `3` a numerical failure (relaxation not
-//! converged, a non-finite state), after the outputs and `last_good.json` are written.
+//! converged, a non-finite state), after the outputs and `last_good.json` are written; `4`
+//! interrupted by SIGINT or SIGTERM, after a checkpoint and the summary are written.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,6 +31,9 @@ pub enum CliError {
     /// An output could not be written: exit code 1.
     #[error("{0}")]
     Io(String),
+    /// Stopped by SIGINT or SIGTERM after writing a checkpoint: exit code 4.
+    #[error("{0}")]
+    Interrupted(String),
 }
 
 impl CliError {
@@ -40,6 +44,7 @@ impl CliError {
             Self::Io(_) => 1,
             Self::Input(_) => 2,
             Self::Physical(_) => 3,
+            Self::Interrupted(_) => 4,
         }
     }
 }
@@ -72,6 +77,14 @@ pub enum Command {
         /// Replace the outputs of an earlier run in the output directory.
         #[arg(long)]
         force: bool,
+    },
+    /// Continue a run from a checkpoint (bit-identical to the uninterrupted run).
+    Resume {
+        /// The checkpoint file (`DIR/checkpoints/checkpoint_NNNNNNNN.json`).
+        checkpoint: PathBuf,
+        /// Output directory (default: the run directory the checkpoint belongs to).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Check scenario files without running them.
     Validate {
@@ -161,6 +174,11 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             force,
         } => {
             let dir = run::run_file(scenario, out.as_deref(), *force)?;
+            println!("wrote {}", dir.display());
+            Ok(())
+        }
+        Command::Resume { checkpoint, out } => {
+            let dir = run::resume_file(checkpoint, out.as_deref())?;
             println!("wrote {}", dir.display());
             Ok(())
         }

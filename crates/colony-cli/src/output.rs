@@ -103,6 +103,7 @@ pub struct SeriesWriter {
     path: PathBuf,
     tmp: PathBuf,
     out: BufWriter<File>,
+    rows: u64,
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
@@ -120,6 +121,7 @@ impl SeriesWriter {
             path: path.to_path_buf(),
             tmp,
             out: BufWriter::new(file),
+            rows: 0,
         };
         let axes = &AXES[..V::DIM];
         let mut cols: Vec<String> = ["step", "t", "grains", "mass"].map(String::from).to_vec();
@@ -135,6 +137,43 @@ impl SeriesWriter {
         }
         w.line(&cols.join(","))?;
         Ok(w)
+    }
+
+    /// A writer whose file starts with `lines` (a header and earlier rows, verbatim).
+    ///
+    /// # Errors
+    /// [`CliError::Io`] naming the file.
+    pub fn create_with_lines(path: &Path, lines: &[&str]) -> Result<Self, CliError> {
+        let tmp = temporary_name(path);
+        let file =
+            File::create(&tmp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
+        let mut w = Self {
+            path: path.to_path_buf(),
+            tmp,
+            out: BufWriter::new(file),
+            rows: 0,
+        };
+        for l in lines {
+            w.line(l)?;
+        }
+        w.rows = lines.len().saturating_sub(1) as u64;
+        Ok(w)
+    }
+
+    /// Data rows written so far.
+    #[must_use]
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Pushes buffered rows to the file (so a checkpoint's row count is on disk).
+    ///
+    /// # Errors
+    /// [`CliError::Io`] naming the file.
+    pub fn flush(&mut self) -> Result<(), CliError> {
+        self.out
+            .flush()
+            .map_err(|e| CliError::Io(format!("{}: {e}", self.path.display())))
     }
 
     fn line(&mut self, s: &str) -> Result<(), CliError> {
@@ -165,6 +204,7 @@ impl SeriesWriter {
                 f.extend(g.velocity.to_vec().into_iter().map(num));
             }
             self.line(&f.join(","))?;
+            self.rows += 1;
         }
         Ok(())
     }

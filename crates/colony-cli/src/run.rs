@@ -14,7 +14,11 @@ use std::io::IsTerminal;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::output::{GrainsFile, SeriesWriter, write_json};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use colony_ecs::checkpoint::Checkpoint;
+
+use crate::output::{GrainsFile, SeriesWriter, write_atomic, write_json};
 use crate::plot::{self, Disc};
 use crate::vtk::VtkSeries;
 
@@ -79,6 +83,7 @@ pub fn run_file(path: &Path, out: Option<&Path>, force: bool) -> Result<PathBuf,
     let scenario = Scenario::load(path).map_err(|e| CliError::Input(e.to_string()))?;
     let dir = output_dir(&scenario, out);
     prepare_dir(&dir, force)?;
+    install_interrupt_handler();
     let failure = match scenario.dimension {
         2 => run::<DVec2>(&scenario, &dir, true)?.failure,
         _ => run::<DVec3>(&scenario, &dir, true)?.failure,
@@ -172,25 +177,102 @@ pub fn run<V: Vector>(
 ) -> Result<RunResult<V>, CliError> {
     let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.to_string()))?;
     std::fs::create_dir_all(dir).map_err(|e| CliError::Io(format!("{}: {e}", dir.display())))?;
-    let tracked = sim.drain_series().into_iter().collect::<Vec<_>>();
-    let mut series_file = SeriesWriter::create::<V>(
-        &dir.join("series.csv"),
-        tracked.first().map_or(0, |r| r.tracked.len()),
-    )?;
-    series_file.write(&tracked)?;
-    let mut vtk = if scenario.output.vtk {
+    let initial = sim.drain_series();
+    let mut series = SeriesWriter::create::<V>(&dir.join("series.csv"), sim.tracked_grains())?;
+    series.write(&initial)?;
+    let vtk = if scenario.output.vtk {
         let mut v = VtkSeries::new(dir)?;
         v.write(0, sim.clock().time, &sim.grains())?;
         Some(v)
     } else {
         None
     };
+    drive(sim, scenario, dir, pictures, series, vtk)
+}
+
+/// Continues a run from a checkpoint file, writing into `out` (default: the run directory the
+/// checkpoint lies in). The series rows up to the checkpoint are copied from that run's
+/// `series.csv` (or its temporary, after a kill), so the outputs match an uninterrupted run.
+///
+/// # Errors
+/// [`CliError::Input`] for an unreadable or inconsistent checkpoint, else as [`run_file`].
+pub fn resume_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot read the checkpoint: {e}",
+            path.display()
+        ))
+    })?;
+    let cp: Checkpoint = serde_json::from_str(&text)
+        .map_err(|e| CliError::Input(format!("{}: not a checkpoint: {e}", path.display())))?;
+    let source = path
+        .parent()
+        .and_then(Path::parent)
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let dir = out.map_or_else(|| source.clone(), Path::to_path_buf);
+    install_interrupt_handler();
+    let failure = match cp.scenario.dimension {
+        2 => resume::<DVec2>(&cp, &source, &dir)?.failure,
+        _ => resume::<DVec3>(&cp, &source, &dir)?.failure,
+    };
+    match failure {
+        Some(f) => Err(CliError::Physical(format!("{}: {f}", path.display()))),
+        None => Ok(dir),
+    }
+}
+
+fn resume<V: Vector>(cp: &Checkpoint, source: &Path, dir: &Path) -> Result<RunResult<V>, CliError> {
+    let sim = Simulation::<V>::resume(cp).map_err(|e| CliError::Input(e.to_string()))?;
+    std::fs::create_dir_all(dir).map_err(|e| CliError::Io(format!("{}: {e}", dir.display())))?;
+    // The rows written before the checkpoint, from the finished or the interrupted file.
+    let earlier = [
+        source.join("series.csv"),
+        crate::output::temporary_name(&source.join("series.csv")),
+    ]
+    .into_iter()
+    .find_map(|p| std::fs::read_to_string(p).ok());
+    let path = dir.join("series.csv");
+    let series = match earlier {
+        Some(text) => {
+            let keep: Vec<&str> = text.lines().take(1 + cp.series_rows as usize).collect();
+            SeriesWriter::create_with_lines(&path, &keep)?
+        }
+        None => SeriesWriter::create::<V>(&path, sim.tracked_grains())?,
+    };
+    let vtk = if cp.scenario.output.vtk {
+        Some(VtkSeries::resume(dir, cp.time)?)
+    } else {
+        None
+    };
+    drive(sim, &cp.scenario, dir, true, series, vtk)
+}
+
+/// Set by SIGINT or SIGTERM: the run loop writes a checkpoint and stops.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT/SIGTERM handler (once per process; later calls do nothing).
+pub fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+}
+
+/// Steps `sim` to its end (or a failure, or an interrupt), streaming the series, writing
+/// snapshots and checkpoints, then the final outputs.
+fn drive<V: Vector>(
+    mut sim: Simulation<V>,
+    scenario: &Scenario,
+    dir: &Path,
+    pictures: bool,
+    mut series: SeriesWriter,
+    mut vtk: Option<VtkSeries>,
+) -> Result<RunResult<V>, CliError> {
     let png_every = scenario.output.png_every.filter(|_| pictures);
     if png_every.is_some() {
         std::fs::create_dir_all(dir.join("png"))
             .map_err(|e| CliError::Io(format!("{}: {e}", dir.join("png").display())))?;
     }
+    let checkpoint_every = scenario.output.checkpoint_every;
     let progress = progress_bar(sim.steps());
+    progress.set_position(sim.clock().step);
     tracing::info!(
         "{}: {} steps, {} grains, plan {:?}",
         scenario.name(),
@@ -199,14 +281,20 @@ pub fn run<V: Vector>(
         sim.plan()
     );
     let start = Instant::now();
+    let first_step = sim.clock().step;
     let mut failure = None;
+    let mut interrupted = false;
     while !sim.is_finished() {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            interrupted = true;
+            break;
+        }
         if let Err(f) = sim.step() {
             failure = Some(f);
             break;
         }
         let rows = sim.drain_series();
-        series_file.write(&rows)?;
+        series.write(&rows)?;
         let clock = sim.clock();
         if let Some(v) = &mut vtk
             && !rows.is_empty()
@@ -219,8 +307,14 @@ pub fn run<V: Vector>(
             let path = dir.join(format!("png/colony_{:08}.png", clock.step));
             draw_colony(&path, scenario.name(), clock.time, &sim.grains())?;
         }
+        if let Some(k) = checkpoint_every
+            && clock.step.is_multiple_of(k)
+            && !sim.is_finished()
+        {
+            write_checkpoint(&sim, scenario, dir, &mut series)?;
+        }
         if clock.step.is_multiple_of(16) || sim.is_finished() {
-            let rate = clock.step as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            let rate = (clock.step - first_step) as f64 / start.elapsed().as_secs_f64().max(1e-9);
             progress.set_position(clock.step);
             progress.set_message(format!(
                 "t = {:.4}  grains {}  {rate:.0} steps/s",
@@ -231,7 +325,12 @@ pub fn run<V: Vector>(
     }
     progress.finish_and_clear();
     let wall_time_s = start.elapsed().as_secs_f64();
-    series_file.finish()?;
+    let checkpoint = if interrupted {
+        Some(write_checkpoint(&sim, scenario, dir, &mut series)?)
+    } else {
+        None
+    };
+    series.finish()?;
 
     let clock = sim.clock();
     let (grains, time, steps) = if failure.is_some() {
@@ -241,10 +340,11 @@ pub fn run<V: Vector>(
     };
     let file = GrainsFile::new(time, &grains);
     let stats = sim.stats();
-    let status = match &failure {
-        None => "completed",
-        Some(StepFailure::NotConverged { .. }) => "not_converged",
-        Some(StepFailure::NonFinite { .. }) => "non_finite",
+    let status = match (&failure, interrupted) {
+        (None, false) => "completed",
+        (None, true) => "interrupted",
+        (Some(StepFailure::NotConverged { .. }), _) => "not_converged",
+        (Some(StepFailure::NonFinite { .. }), _) => "non_finite",
     };
     let summary = Summary {
         name: scenario.name().to_string(),
@@ -264,18 +364,45 @@ pub fn run<V: Vector>(
     };
     if failure.is_some() {
         write_json(&dir.join("last_good.json"), &file)?;
-    } else {
+    } else if !interrupted {
         write_json(&dir.join("final.json"), &file)?;
     }
     write_json(&dir.join("summary.json"), &summary)?;
-    if pictures {
+    if pictures && !interrupted {
         draw_run(dir, scenario.name(), time, &grains)?;
+    }
+    if let Some(path) = checkpoint {
+        return Err(CliError::Interrupted(format!(
+            "interrupted at step {} (t = {time}); resume with `colony resume {}`",
+            clock.step,
+            path.display()
+        )));
     }
     Ok(RunResult {
         summary,
         grains,
         failure,
     })
+}
+
+/// Writes `DIR/checkpoints/checkpoint_NNNNNNNN.json` (after flushing the series, which it
+/// counts), atomically.
+fn write_checkpoint<V: Vector>(
+    sim: &Simulation<V>,
+    scenario: &Scenario,
+    dir: &Path,
+    series: &mut SeriesWriter,
+) -> Result<PathBuf, CliError> {
+    series.flush()?;
+    let folder = dir.join("checkpoints");
+    std::fs::create_dir_all(&folder)
+        .map_err(|e| CliError::Io(format!("{}: {e}", folder.display())))?;
+    let path = folder.join(format!("checkpoint_{:08}.json", sim.clock().step));
+    let cp = sim.checkpoint(scenario, series.rows());
+    let text =
+        serde_json::to_string(&cp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
+    write_atomic(&path, text.as_bytes())?;
+    Ok(path)
 }
 
 /// `colony.png` (the grains, to scale, coloured by generation) and `series.png`.

@@ -162,6 +162,32 @@ impl VtkSeries {
         })
     }
 
+    /// A series continuing the collection in `dir` (from a checkpoint at `time`): entries up to
+    /// `time` are kept.
+    ///
+    /// # Errors
+    /// [`CliError::Io`] if `dir/vtk` cannot be created.
+    pub fn resume(dir: &Path, time: f64) -> Result<Self, CliError> {
+        let mut series = Self::new(dir)?;
+        if let Ok(text) = std::fs::read_to_string(dir.join("colony.pvd")) {
+            for line in text.lines().filter(|l| l.contains("<DataSet")) {
+                let attr = |name: &str| {
+                    line.split(&format!("{name}=\""))
+                        .nth(1)
+                        .and_then(|r| r.split('"').next())
+                };
+                if let (Some(t), Some(file)) = (
+                    attr("timestep").and_then(|t| t.parse::<f64>().ok()),
+                    attr("file"),
+                ) && t <= time
+                {
+                    series.entries.push((t, file.to_string()));
+                }
+            }
+        }
+        Ok(series)
+    }
+
     /// Writes the snapshot of `grains` at `step`, `time`, then the updated collection.
     ///
     /// # Errors

@@ -24,6 +24,7 @@
 //! assert!(sim.stats().max_overlap <= 1e-10);
 //! ```
 
+pub mod checkpoint;
 mod components;
 mod resources;
 mod schedule;

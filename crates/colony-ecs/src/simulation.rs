@@ -334,6 +334,12 @@ impl<V: Vector> Simulation<V> {
         })
     }
 
+    /// Per-grain series columns are written for this many grains.
+    #[must_use]
+    pub fn tracked_grains(&self) -> usize {
+        self.world.resource::<LogParams>().tracked_grains
+    }
+
     /// Which systems this scene runs.
     #[must_use]
     pub fn plan(&self) -> &Plan {
@@ -482,6 +488,19 @@ impl<V: Vector> Simulation<V> {
             mass: w.get::<Mass>(e).expect("grain").0,
             growth: w.get::<Growth>(e).map(|g| g.0),
         }
+    }
+
+    /// The world, mutable (for restoring a checkpoint).
+    pub(crate) fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// Recomputes [`StepStats`] from the current state without logging a row.
+    pub(crate) fn refresh_stats(&mut self) {
+        let mut once = Schedule::default();
+        once.add_systems(record_stats::<V>);
+        once.run(&mut self.world);
+        let _ = self.drain_series();
     }
 
     /// The world, read-only (for inspection and tests).

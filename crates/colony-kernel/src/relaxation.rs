@@ -194,6 +194,16 @@ impl<V: Vector> Relaxer<V> {
         self.mu_pairs.clear();
     }
 
+    /// Restores the warm-start memory (from a checkpoint): `mu[k]` belongs to `pairs[k]`.
+    ///
+    /// # Panics
+    /// Panics if the lengths differ.
+    pub fn set_separations(&mut self, pairs: Vec<Pair>, mu: Vec<f64>) {
+        assert_eq!(pairs.len(), mu.len());
+        self.mu_pairs = pairs;
+        self.mu = mu;
+    }
+
     /// The accumulated separations of the last `Pgs` call, in the order of its pairs.
     #[must_use]
     pub fn separations(&self) -> (&[Pair], &[f64]) {

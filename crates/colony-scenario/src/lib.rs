@@ -382,6 +382,10 @@ pub struct OutputSpec {
     /// Also draw `png/colony_NNNNNNNN.png` every this many steps (≥ 1); default: only at the end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub png_every: Option<u64>,
+    /// Write a complete checkpoint every this many steps (≥ 1) under `checkpoints/`; default
+    /// none (an interrupt still writes one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<u64>,
 }
 
 impl OutputSpec {

@@ -317,6 +317,12 @@ impl Scenario {
                 finite(&format!("grains[{k}].birth_time"), t)?;
             }
         }
+        if self.output.checkpoint_every == Some(0) {
+            return fail(
+                "output.checkpoint_every",
+                "expected a positive number of steps, found 0",
+            );
+        }
         if self.output.png_every == Some(0) {
             return fail(
                 "output.png_every",

@@ -1,0 +1,246 @@
+//! Checkpoints, restart and crash safety, with real child processes: a run resumed from any
+//! checkpoint ends byte for byte like the uninterrupted one; SIGKILL at any moment leaves only
+//! complete files; SIGINT and SIGTERM stop cleanly with a checkpoint.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{colony, repo, write};
+use serde_json::Value;
+
+fn with_checkpoints(file: &str, every: u64, patch: impl Fn(&mut Value)) -> String {
+    let mut s: Value =
+        serde_json::from_str(&fs::read_to_string(repo(&format!("scenarios/{file}"))).unwrap())
+            .unwrap();
+    s["output"] = serde_json::json!({ "every": 1, "checkpoint_every": every });
+    patch(&mut s);
+    s.to_string()
+}
+
+fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
+    let mut all: Vec<_> = fs::read_dir(dir.join("checkpoints"))
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    all.sort();
+    all.pop()
+}
+
+#[test]
+fn resuming_from_any_checkpoint_is_bit_identical_in_2d_and_3d_with_budding() {
+    let tmp = tempfile::tempdir().unwrap();
+    for file in [
+        "colony_small_2d.json",
+        "colony_small_3d.json",
+        "colony_small_2d_bipolar.json",
+    ] {
+        let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
+        let whole = tmp.path().join(format!("{file}-whole"));
+        let o = colony(
+            tmp.path(),
+            &["run", &scen, "--out", whole.to_str().unwrap()],
+            None,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for step in [40, 160, 320] {
+            let cp = whole.join(format!("checkpoints/checkpoint_{step:08}.json"));
+            let out = tmp.path().join(format!("{file}-from-{step}"));
+            let o = colony(
+                tmp.path(),
+                &[
+                    "resume",
+                    cp.to_str().unwrap(),
+                    "--out",
+                    out.to_str().unwrap(),
+                ],
+                None,
+            );
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            for f in ["final.json", "series.csv"] {
+                assert!(
+                    fs::read(whole.join(f)).unwrap() == fs::read(out.join(f)).unwrap(),
+                    "{file}: {f} differs after resuming at step {step}"
+                );
+            }
+        }
+    }
+}
+
+/// Every visible file of an output directory is complete: JSON parses, CSV rows all have the
+/// header's width, PNGs end with their IEND chunk.
+fn assert_complete(dir: &Path) {
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = fs::read_dir(&d) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let p = entry.path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue; // temporaries, renamed into place only when complete
+            }
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let bytes = fs::read(&p).unwrap();
+            match p.extension().and_then(|x| x.to_str()) {
+                Some("json") => {
+                    serde_json::from_slice::<Value>(&bytes)
+                        .unwrap_or_else(|e| panic!("{name}: {e}"));
+                }
+                Some("csv") => {
+                    let text = String::from_utf8(bytes).unwrap();
+                    let mut lines = text.lines();
+                    let width = lines.next().unwrap().split(',').count();
+                    assert!(text.ends_with('\n'), "{name} ends mid-line");
+                    assert!(
+                        lines.all(|l| l.split(',').count() == width),
+                        "{name} has a short row"
+                    );
+                }
+                Some("png") => assert!(
+                    bytes.ends_with(&[0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82]),
+                    "{name} truncated"
+                ),
+                _ => {}
+            }
+        }
+    }
+}
+
+fn long_scene(tmp: &Path) -> String {
+    // The seed's two grains for 10^5 steps: long enough to be killed mid-run.
+    let text = with_checkpoints("paper_two_grains.json", 5_000, |s| {
+        s["time"]["dt"] = serde_json::json!(1e-5);
+        s["output"]["every"] = serde_json::json!(100);
+    });
+    write(tmp, "long.json", &text)
+}
+
+fn spawn_run(tmp: &Path, scen: &str, out: &str) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_colony"))
+        .current_dir(tmp)
+        .args(["run", scen, "--out", out])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for_checkpoint(dir: &Path, child: &mut std::process::Child) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(60) {
+        if newest_checkpoint(dir).is_some() {
+            return true;
+        }
+        if child.try_wait().unwrap().is_some() {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    false
+}
+
+#[test]
+fn sigkill_at_any_moment_leaves_complete_files_and_a_loadable_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = long_scene(tmp.path());
+    let reference = tmp.path().join("reference");
+    assert!(
+        colony(
+            tmp.path(),
+            &["run", &scen, "--out", reference.to_str().unwrap()],
+            None
+        )
+        .status
+        .success()
+    );
+    let mut resumed = 0;
+    for (k, delay) in [0u64, 3, 20, 60, 150].into_iter().enumerate() {
+        let out = format!("killed-{k}");
+        let mut child = spawn_run(tmp.path(), &scen, &out);
+        let dir = tmp.path().join(&out);
+        if delay > 0 && wait_for_checkpoint(&dir, &mut child) {
+            std::thread::sleep(Duration::from_millis(delay));
+        }
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        assert_complete(&dir);
+        if let Some(cp) = newest_checkpoint(&dir) {
+            let o = colony(tmp.path(), &["resume", cp.to_str().unwrap()], None);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            assert_complete(&dir);
+            assert!(
+                fs::read(reference.join("final.json")).unwrap()
+                    == fs::read(dir.join("final.json")).unwrap(),
+                "resumed after SIGKILL: final.json differs"
+            );
+            resumed += 1;
+        }
+    }
+    assert!(
+        resumed >= 3,
+        "only {resumed} kills landed after a checkpoint"
+    );
+}
+
+#[test]
+fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = long_scene(tmp.path());
+    let reference = tmp.path().join("reference");
+    assert!(
+        colony(
+            tmp.path(),
+            &["run", &scen, "--out", reference.to_str().unwrap()],
+            None
+        )
+        .status
+        .success()
+    );
+    let mut stopped = 0;
+    for signal in ["-INT", "-TERM"] {
+        let out = format!("signal{signal}");
+        let mut child = spawn_run(tmp.path(), &scen, &out);
+        let dir = tmp.path().join(&out);
+        assert!(
+            wait_for_checkpoint(&dir, &mut child),
+            "no checkpoint before the run ended"
+        );
+        let status = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let code = child.wait().unwrap().code();
+        if code == Some(0) {
+            continue; // the run finished before the signal arrived
+        }
+        assert_eq!(code, Some(4), "{signal}: exit code");
+        stopped += 1;
+        let summary: Value =
+            serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["status"], "interrupted");
+        assert!(!dir.join("final.json").exists());
+        assert_complete(&dir);
+        let cp = newest_checkpoint(&dir).unwrap();
+        let o = colony(tmp.path(), &["resume", cp.to_str().unwrap()], None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            fs::read(reference.join("final.json")).unwrap()
+                == fs::read(dir.join("final.json")).unwrap()
+        );
+        assert!(
+            fs::read(reference.join("series.csv")).unwrap()
+                == fs::read(dir.join("series.csv")).unwrap()
+        );
+    }
+    assert!(stopped >= 1, "no signal arrived before its run finished");
+}
