@@ -206,11 +206,29 @@ fn spring_dashpot_alone_leaves_the_unphysical_overlap() {
     let t = run(&scenario("paper_spring_dashpot.json"));
     let worst = t.rows.iter().map(|r| r.max_overlap).fold(0.0, f64::max);
     assert!(worst > 0.05, "largest overlap {worst}");
-    // The stiff one ejects the tiny bud instead: it ends far from the mother.
+    // The stiff one keeps the overlap small but turns growth into real momentum: the bud
+    // leaves at the growth rate and keeps going.
     let t = run(&scenario("paper_spring_dashpot_stiff.json"));
     let last = t.rows.last().unwrap();
     let gap = dist(&last.tracked[1].position, &last.tracked[0].position) - 0.2;
-    assert!(gap > 1.0, "bud only {gap} away");
+    assert!(gap > 0.05, "bud only {gap} away");
+    let worst = t.rows.iter().map(|r| r.max_overlap).fold(0.0, f64::max);
+    assert!(worst > 1e-3 && worst < 0.01, "stiff overlap {worst}");
+}
+
+#[test]
+fn without_sub_steps_the_baseline_stops_at_the_stability_limit() {
+    let mut s = scenario("paper_spring_dashpot.json");
+    s.contact_force.as_mut().unwrap().substep = false;
+    let t = simulate(&s).unwrap();
+    let failure = t
+        .failure
+        .expect("dt = 1e-3 is beyond the limit of the newborn bud's contact");
+    assert!(
+        failure.contains("unstable explicit step at step 501"),
+        "{failure}"
+    );
+    assert!(failure.contains("critical time step 1.00"), "{failure}");
 }
 
 #[test]

@@ -31,7 +31,7 @@ fn the_spring_dashpot_scene_schedules_forces_and_no_relaxation() {
     assert!(systems(&plan, StepSystems::Relax).is_empty());
     assert_eq!(
         systems(&plan, StepSystems::Integrate),
-        ["compute_contact_forces", "integrate_motion"]
+        ["integrate_contacts (spring-dashpot, stability check)"]
     );
 }
 

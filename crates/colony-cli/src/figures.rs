@@ -149,7 +149,7 @@ fn figure_1(
                 Mark::Line,
             ),
             Curve::new(
-                "spring-dashpot k=10 (bud ejected)",
+                "spring-dashpot k=10 (bud drifts off)",
                 series(stiff, overlap),
                 PALETTE[2],
                 Mark::Line,

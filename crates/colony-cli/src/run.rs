@@ -345,6 +345,7 @@ fn drive<V: Vector>(
         (None, true) => "interrupted",
         (Some(StepFailure::NotConverged { .. }), _) => "not_converged",
         (Some(StepFailure::NonFinite { .. }), _) => "non_finite",
+        (Some(StepFailure::Unstable { .. }), _) => "unstable",
     };
     let summary = Summary {
         name: scenario.name().to_string(),

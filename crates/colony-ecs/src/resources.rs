@@ -67,7 +67,24 @@ pub struct RelaxationParams(pub RelaxParams);
 
 /// The explicit contact force's settings.
 #[derive(Resource, Clone, Copy, Debug)]
-pub struct ContactForceParams(pub SpringDashpot);
+pub struct ContactForceParams {
+    /// The force law.
+    pub law: SpringDashpot,
+    /// Split a step beyond the stability limit into sub-steps (else the run stops).
+    pub substep: bool,
+}
+
+/// What the explicit step did.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct IntegrationStats {
+    /// Sub-steps of the last step.
+    pub substeps: u64,
+    /// Sub-steps over the run.
+    pub total_substeps: u64,
+    /// Beyond the stability limit: the critical step, the pair's ids, whether sub-steps were
+    /// allowed (and too many).
+    pub unstable: Option<(f64, [u64; 2], bool)>,
+}
 
 /// Budding settings from the scenario.
 #[derive(Resource, Clone, Copy, Debug)]

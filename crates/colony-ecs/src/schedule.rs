@@ -128,9 +128,9 @@ impl Plan {
                         .collect(),
                     StepSystems::Integrate => {
                         if self.contact_force && self.drag {
-                            vec!["compute_contact_forces", "integrate_motion (with drag)"]
+                            vec!["integrate_contacts (spring-dashpot, drag, stability check)"]
                         } else if self.contact_force {
-                            vec!["compute_contact_forces", "integrate_motion"]
+                            vec!["integrate_contacts (spring-dashpot, stability check)"]
                         } else if self.drift {
                             vec!["drift_grains"]
                         } else {
@@ -157,8 +157,13 @@ impl Plan {
     /// The run condition of each stage, if any.
     #[must_use]
     pub fn run_condition(stage: StepSystems) -> Option<&'static str> {
-        matches!(stage, StepSystems::Integrate | StepSystems::Log)
-            .then_some("relaxation_converged (every overlap under tolerance)")
+        match stage {
+            StepSystems::Integrate => Some("relaxation_converged (every overlap under tolerance)"),
+            StepSystems::Log => Some(
+                "relaxation_converged and integration_stable (the explicit step within its limit)",
+            ),
+            _ => None,
+        }
     }
 
     /// The components grain entities of this scene carry.
@@ -203,7 +208,7 @@ impl Plan {
             .into_iter()
             .filter(|(name, _)| match *name {
                 "RelaxationParams" => self.relaxation,
-                "ContactForceParams" => self.contact_force,
+                "ContactForceParams" | "IntegrationStats" => self.contact_force,
                 "BuddingParams" => self.budding,
                 "MediumParams" => self.drag,
                 "NutrientParams" => self.nutrients,
@@ -235,6 +240,7 @@ impl Plan {
             ("StepSnapshot", TypeId::of::<StepSnapshot<V>>()),
             ("RelaxationParams", TypeId::of::<RelaxationParams>()),
             ("ContactForceParams", TypeId::of::<ContactForceParams>()),
+            ("IntegrationStats", TypeId::of::<IntegrationStats>()),
             ("BuddingParams", TypeId::of::<BuddingParams>()),
             ("MediumParams", TypeId::of::<MediumParams>()),
             ("NutrientParams", TypeId::of::<NutrientParams>()),
@@ -260,6 +266,7 @@ impl Plan {
         schedule.configure_sets(
             (StepSystems::Integrate, StepSystems::Log).run_if(relaxation_converged),
         );
+        schedule.configure_sets(StepSystems::Log.run_if(integration_stable));
         schedule.add_systems(advance_clock::<V>.in_set(StepSystems::Clock));
         if self.budding {
             schedule.add_systems(bud_grains::<V>.in_set(StepSystems::Bud));
@@ -279,11 +286,7 @@ impl Plan {
             schedule.add_systems(relax_overlaps::<V>.in_set(StepSystems::Relax));
         }
         if self.contact_force {
-            schedule.add_systems(
-                (compute_contact_forces::<V>, integrate_motion::<V>)
-                    .chain()
-                    .in_set(StepSystems::Integrate),
-            );
+            schedule.add_systems(integrate_contacts::<V>.in_set(StepSystems::Integrate));
         } else if self.drift {
             schedule.add_systems(drift_grains::<V>.in_set(StepSystems::Integrate));
         }

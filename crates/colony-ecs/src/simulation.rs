@@ -69,6 +69,21 @@ pub enum StepFailure {
         /// The tolerance asked for.
         tolerance: f64,
     },
+    /// The explicit step exceeded the stability limit of a contact.
+    Unstable {
+        /// The step that failed (1-based).
+        step: u64,
+        /// Time at the end of that step.
+        time: f64,
+        /// The step's length.
+        dt: f64,
+        /// The explicit stability limit of the worst contact.
+        critical: f64,
+        /// Ids of that pair.
+        pair: [u64; 2],
+        /// Whether sub-steps were allowed (then more than the cap would have been needed).
+        substep: bool,
+    },
     /// A position or velocity stopped being finite.
     NonFinite {
         /// The step that failed (1-based).
@@ -105,6 +120,30 @@ impl fmt::Display for StepFailure {
                     f,
                     "; raise relaxation.max_iterations or the tolerance, or lower time.dt"
                 )
+            }
+            Self::Unstable {
+                step,
+                time,
+                dt,
+                critical,
+                pair,
+                substep,
+            } => {
+                write!(
+                    f,
+                    "unstable explicit step at step {step} (t = {time}): dt = {dt:e} exceeds the \
+                     critical time step {critical:e} of the contact between grains {} and {}",
+                    pair[0], pair[1]
+                )?;
+                if *substep {
+                    write!(
+                        f,
+                        " by more than {} sub-steps allow",
+                        colony_kernel::forces::MAX_SUBSTEPS
+                    )
+                } else {
+                    write!(f, "; lower time.dt below it, or set contact_force.substep")
+                }
             }
             Self::NonFinite {
                 step,
@@ -193,10 +232,14 @@ impl<V: Vector> Simulation<V> {
             }));
         }
         if let Some(c) = &scenario.contact_force {
-            world.insert_resource(ContactForceParams(SpringDashpot {
-                stiffness: c.stiffness,
-                damping: c.damping,
-            }));
+            world.insert_resource(ContactForceParams {
+                law: SpringDashpot {
+                    stiffness: c.stiffness,
+                    damping: c.damping,
+                },
+                substep: c.substep,
+            });
+            world.insert_resource(IntegrationStats::default());
         }
         world.insert_resource(PlanParams {
             forces: plan.contact_force,
@@ -382,6 +425,20 @@ impl<V: Vector> Simulation<V> {
                 max_overlap: relax.max_overlap,
                 worst_pair: relax.worst_pair,
                 tolerance,
+            });
+        }
+        if let Some((critical, pair, substep)) = self
+            .world
+            .get_resource::<IntegrationStats>()
+            .and_then(|s| s.unstable)
+        {
+            return Err(StepFailure::Unstable {
+                step: clock.step,
+                time: clock.time,
+                dt: clock.dt(),
+                critical,
+                pair,
+                substep,
             });
         }
         let stats = *self.world.resource::<StepStats<V>>();

@@ -5,7 +5,6 @@ use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
 use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap};
 use colony_kernel::growth::GrowthLaw;
-use colony_kernel::integrate;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
 
@@ -363,71 +362,89 @@ pub fn relax_overlaps<V: Vector>(
     }
 }
 
-/// Linear spring-dashpot contact forces into [`Force`].
-pub fn compute_contact_forces<V: Vector>(
+/// Sub-steps are sized to a fifth of the critical step: stable, and accurate to a few per cent in
+/// energy over a bounce.
+pub const SUBSTEP_FRACTION: f64 = 0.2;
+
+/// The explicit step with the linear spring-dashpot (and the medium's drag): checks the step
+/// against the explicit stability limit of the contacts, sub-steps if the scene allows it, then
+/// integrates by symplectic Euler and writes positions, velocities and [`Force`] back. Beyond the
+/// limit without sub-steps it writes nothing and records the failure in [`IntegrationStats`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system names each resource it touches"
+)]
+pub fn integrate_contacts<V: Vector>(
+    clock: Res<Clock>,
     params: Res<ContactForceParams>,
+    medium: Option<Res<MediumParams>>,
     table: Res<GrainTable>,
     contacts: Res<Contacts>,
     mut buffers: ResMut<KernelBuffers<V>>,
-    mut grains: Query<(&Position<V>, &Velocity<V>, &Radius, &mut Force<V>), With<Grain>>,
+    mut stats: ResMut<IntegrationStats>,
+    ids: Query<&GrainId>,
+    mut grains: Query<
+        (
+            &mut Position<V>,
+            &mut Velocity<V>,
+            &Radius,
+            &Mass,
+            &mut Force<V>,
+        ),
+        With<Grain>,
+    >,
 ) {
     let b = &mut *buffers;
     b.positions.clear();
     b.velocities.clear();
     b.radii.clear();
+    b.masses.clear();
     for &e in &table.entities {
-        let (x, v, r, _) = grains.get(e).expect("table entities are grains");
+        let (x, v, r, m, _) = grains.get(e).expect("table entities are grains");
         b.positions.push(x.0);
         b.velocities.push(v.0);
         b.radii.push(r.0);
+        b.masses.push(m.0);
+    }
+    let dt = clock.dt();
+    let law = params.law;
+    stats.substeps = 1;
+    stats.unstable = None;
+    if let Some((critical, [i, j])) =
+        law.critical_step(&b.positions, &b.radii, &b.masses, &contacts.0)
+        && dt > critical
+    {
+        let needed = (dt / (SUBSTEP_FRACTION * critical)).ceil();
+        let id = |k: u32| {
+            ids.get(table.entities[k as usize])
+                .map_or(u64::MAX, |g| g.0)
+        };
+        if !params.substep || needed > colony_kernel::forces::MAX_SUBSTEPS as f64 {
+            stats.unstable = Some((critical, [id(i), id(j)], params.substep));
+            return;
+        }
+        stats.substeps = needed as u64;
     }
     b.forces.clear();
     b.forces.resize(b.positions.len(), V::ZERO);
-    params.0.forces(
-        &b.positions,
-        &b.velocities,
+    law.integrate(
+        &mut b.positions,
+        &mut b.velocities,
         &b.radii,
+        &b.masses,
         &contacts.0,
+        medium.map_or(0.0, |m| m.drag),
+        dt,
+        stats.substeps,
         &mut b.pair_forces,
         &mut b.forces,
     );
+    stats.total_substeps += stats.substeps;
     for (k, &e) in table.entities.iter().enumerate() {
-        grains.get_mut(e).expect("table entities are grains").3.0 = b.forces[k];
-    }
-}
-
-/// Symplectic Euler on [`Force`] (with the medium's drag, if any): velocities, then positions.
-pub fn integrate_motion<V: Vector>(
-    clock: Res<Clock>,
-    medium: Option<Res<MediumParams>>,
-    table: Res<GrainTable>,
-    mut buffers: ResMut<KernelBuffers<V>>,
-    mut grains: Query<(&mut Position<V>, &mut Velocity<V>, &Force<V>, &Mass), With<Grain>>,
-) {
-    let b = &mut *buffers;
-    b.positions.clear();
-    b.velocities.clear();
-    b.forces.clear();
-    b.masses.clear();
-    for &e in &table.entities {
-        let (x, v, f, m) = grains.get(e).expect("table entities are grains");
-        b.positions.push(x.0);
-        b.velocities.push(v.0);
-        b.forces.push(f.0);
-        b.masses.push(m.0);
-    }
-    integrate::symplectic_euler(
-        &mut b.positions,
-        &mut b.velocities,
-        &b.forces,
-        &b.masses,
-        medium.map_or(0.0, |m| m.drag),
-        clock.dt(),
-    );
-    for (k, &e) in table.entities.iter().enumerate() {
-        let (mut x, mut v, _, _) = grains.get_mut(e).expect("table entities are grains");
+        let (mut x, mut v, _, _, mut f) = grains.get_mut(e).expect("table entities are grains");
         x.0 = b.positions[k];
         v.0 = b.velocities[k];
+        f.0 = b.forces[k];
     }
 }
 
@@ -543,4 +560,10 @@ pub fn measure_stats<V: Vector>(
 #[must_use]
 pub fn relaxation_converged(stats: Res<RelaxationStats>) -> bool {
     stats.converged
+}
+
+/// Run condition of the logging stage: the explicit step was within its stability limit.
+#[must_use]
+pub fn integration_stable(stats: Option<Res<IntegrationStats>>) -> bool {
+    stats.is_none_or(|s| s.unstable.is_none())
 }

@@ -95,6 +95,60 @@ impl SpringDashpot {
     }
 }
 
+/// The most sub-steps one step may be split into before the run is declared unstable.
+pub const MAX_SUBSTEPS: u64 = 100_000;
+
+impl SpringDashpot {
+    /// The smallest explicit stability limit over the pairs now in contact whose grains both have
+    /// mass (a massless grain is not integrated), with that pair.
+    #[must_use]
+    pub fn critical_step<V: Vector>(
+        &self,
+        positions: &[V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+    ) -> Option<(f64, [u32; 2])> {
+        contacts
+            .pairs
+            .iter()
+            .filter_map(|&[i, j]| {
+                let (a, b) = (i as usize, j as usize);
+                let (mi, mj) = (masses[a], masses[b]);
+                let touching = (positions[a] - positions[b]).length() < radii[a] + radii[b];
+                (touching && mi > 0.0 && mj > 0.0)
+                    .then(|| (self.critical_time_step(mi * mj / (mi + mj)), [i, j]))
+            })
+            .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)))
+    }
+
+    /// Symplectic Euler of the contact dynamics over `dt` in `substeps` equal sub-steps, the
+    /// forces recomputed at each; `forces` ends with the last sub-step's forces.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "explicit containers, as in rapier's pipeline"
+    )]
+    pub fn integrate<V: Vector>(
+        &self,
+        positions: &mut [V],
+        velocities: &mut [V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        drag: f64,
+        dt: f64,
+        substeps: u64,
+        pair_forces: &mut Vec<V>,
+        forces: &mut [V],
+    ) {
+        let h = dt / substeps.max(1) as f64;
+        for _ in 0..substeps.max(1) {
+            self.forces(positions, velocities, radii, contacts, pair_forces, forces);
+            crate::integrate::symplectic_euler(positions, velocities, forces, masses, drag, h);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,6 +185,54 @@ mod tests {
         assert_eq!(f[0], DVec2::new(-50.0, 0.0));
         assert_eq!(f[1], DVec2::new(50.0, 0.0));
         assert_eq!(f[2], DVec2::ZERO);
+    }
+
+    #[test]
+    fn sub_stepping_a_stiff_contact_keeps_its_energy() {
+        // k = 1e6 on unit masses overlapping by 0.01: the limit is 2 sqrt(mu/k) = 1.41e-3. One
+        // step of 0.01 is far beyond it and creates energy; 200 sub-steps resolve the bounce.
+        let law = SpringDashpot {
+            stiffness: 1e6,
+            damping: 0.0,
+        };
+        let contacts = ContactList::all_pairs(2);
+        let energy = |x: &[DVec2; 2], v: &[DVec2; 2]| {
+            let xi = (2.0 - (x[1] - x[0]).length()).max(0.0);
+            0.5 * (v[0].length_squared() + v[1].length_squared()) + 0.5 * 1e6 * xi * xi
+        };
+        let start = ([DVec2::ZERO, DVec2::new(1.99, 0.0)], [DVec2::ZERO; 2]);
+        let e0 = energy(&start.0, &start.1);
+        let run = |substeps| {
+            let (mut x, mut v) = start;
+            let mut f = [DVec2::ZERO; 2];
+            for _ in 0..10 {
+                law.integrate(
+                    &mut x,
+                    &mut v,
+                    &[1.0; 2],
+                    &[1.0; 2],
+                    &contacts,
+                    0.0,
+                    0.01,
+                    substeps,
+                    &mut Vec::new(),
+                    &mut f,
+                );
+            }
+            energy(&x, &v)
+        };
+        let (crit, _) = law
+            .critical_step(&start.0, &[1.0; 2], &[1.0; 2], &contacts)
+            .unwrap();
+        assert!((crit - 2.0 * (0.5f64 / 1e6).sqrt()).abs() < 1e-15);
+        assert!(
+            run(1) > 10.0 * e0,
+            "one step beyond the limit creates energy"
+        );
+        assert!(
+            (run(200) / e0 - 1.0).abs() < 0.05,
+            "sub-stepped: energy kept"
+        );
     }
 
     #[test]

@@ -364,6 +364,10 @@ pub struct ContactForceSpec {
     /// Dashpot coefficient `γ` (≥ 0); default 0.
     #[serde(default)]
     pub damping: f64,
+    /// Split a step beyond the explicit stability limit into sub-steps; default false (the run
+    /// stops with the critical time step in the message).
+    #[serde(default)]
+    pub substep: bool,
 }
 
 /// Outputs.
