@@ -17,6 +17,7 @@ pub mod plot;
 pub mod render;
 pub mod run;
 pub mod simulate;
+pub mod study;
 pub mod vtk;
 
 /// A failure of a command, with its exit code.
@@ -111,6 +112,24 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// A work-precision study: run every combination of the varied fields and report error
+    /// against wall time and dt (`study.csv`, `study.md`, `work_precision.png`).
+    Study {
+        /// The scenario file (not needed with --merge).
+        scenario: Option<PathBuf>,
+        /// `PATH=V1,V2,…`: a field by its JSON path and its values (repeatable; a grid).
+        #[arg(long)]
+        vary: Vec<study::Vary>,
+        /// Run only the I-th of N parts of the grid.
+        #[arg(long)]
+        shard: Option<study::Shard>,
+        /// Join the study.csv of these part directories instead of running.
+        #[arg(long, num_args = 1..)]
+        merge: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Regenerate the seed paper's Figs. 1, 3, 4 and the convergence study from our runs.
     Figures {
         /// Directory holding the paper scenarios.
@@ -190,6 +209,24 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             for path in render::render(dir, color_by, out.as_deref())? {
                 println!("wrote {}", path.display());
             }
+            Ok(())
+        }
+        Command::Study {
+            scenario,
+            vary,
+            shard,
+            merge,
+            out,
+        } => {
+            if !merge.is_empty() {
+                study::merge(merge, out)?;
+            } else {
+                let scenario = scenario.as_ref().ok_or_else(|| {
+                    CliError::Input("colony study: give a SCENARIO or --merge DIR…".into())
+                })?;
+                study::study(scenario, vary, *shard, out)?;
+            }
+            println!("wrote {}", out.display());
             Ok(())
         }
         Command::Schema => {

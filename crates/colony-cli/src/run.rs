@@ -418,7 +418,7 @@ fn draw_run<V: Vector>(
 }
 
 /// A progress bar on stderr, drawn only when stdout is a terminal.
-fn progress_bar(steps: u64) -> ProgressBar {
+pub(crate) fn progress_bar(steps: u64) -> ProgressBar {
     if !std::io::stdout().is_terminal() {
         return ProgressBar::hidden();
     }

@@ -1,0 +1,435 @@
+//! `colony study`: a work-precision study over any scenario fields.
+//!
+//! `--vary PATH=V1,V2,…` (repeatable) names a field by its JSON path and the values it takes;
+//! every combination is run. The error of a run is the largest distance, over the grains present
+//! in both, between its final positions and the reference: the closed form where the scene has
+//! one (one bud growing on one mother, 2-D or 3-D), else a run of the same variant at a 4× finer
+//! step that the study makes itself. `--shard I/N` runs every N-th combination from the I-th, and
+//! `--merge` joins the parts' `study.csv` files, so a large study spreads over a job array.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use colony_scenario::Scenario;
+use serde_json::Value;
+
+use crate::CliError;
+use crate::output::write_atomic;
+use crate::plot::{self, Curve, Legend, Mark, PALETTE, Panel};
+use crate::simulate::{fitted_order, simulate};
+
+/// One `--vary`: a JSON path and its values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Vary {
+    /// The field's JSON path (`time.dt`, `relaxation.mass_weighting`).
+    pub path: String,
+    /// Its values, as JSON.
+    pub values: Vec<Value>,
+}
+
+impl std::str::FromStr for Vary {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (path, values) = s
+            .split_once('=')
+            .ok_or_else(|| format!("--vary {s}: expected PATH=V1,V2,…"))?;
+        let values: Vec<Value> = values
+            .split(',')
+            .filter(|v| !v.is_empty())
+            .map(|v| serde_json::from_str(v).unwrap_or_else(|_| Value::String(v.to_string())))
+            .collect();
+        if path.is_empty() || values.is_empty() {
+            return Err(format!("--vary {s}: expected PATH=V1,V2,…"));
+        }
+        Ok(Self {
+            path: path.to_string(),
+            values,
+        })
+    }
+}
+
+/// `I/N` of `--shard`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This part, 1-based.
+    pub index: usize,
+    /// Number of parts.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard {s}: expected I/N with 1 <= I <= N");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) =
+            (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
+fn set_path(doc: &mut Value, path: &str, value: Value) -> Result<(), String> {
+    let mut node = doc;
+    let parts: Vec<&str> = path.split('.').collect();
+    for (k, part) in parts.iter().enumerate() {
+        let (name, index) = match part.split_once('[') {
+            Some((n, rest)) => (
+                n,
+                Some(
+                    rest.trim_end_matches(']')
+                        .parse::<usize>()
+                        .map_err(|_| format!("{path}: bad index"))?,
+                ),
+            ),
+            None => (*part, None),
+        };
+        let last = k + 1 == parts.len() && index.is_none();
+        let obj = node
+            .as_object_mut()
+            .ok_or_else(|| format!("{path}: `{name}` is not inside an object"))?;
+        if last {
+            obj.insert(name.to_string(), value);
+            return Ok(());
+        }
+        node = obj
+            .entry(name.to_string())
+            .or_insert_with(|| Value::Object(Default::default()));
+        if let Some(i) = index {
+            node = node
+                .get_mut(i)
+                .ok_or_else(|| format!("{path}: no element {i}"))?;
+            if k + 1 == parts.len() {
+                *node = value;
+                return Ok(());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One run of the study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudyRow {
+    /// The varied values, in `--vary` order, as JSON text.
+    pub values: Vec<String>,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall time of the run.
+    pub wall_time_s: f64,
+    /// Largest position error over grains.
+    pub error: f64,
+    /// `closed_form` or `fine_run`.
+    pub reference: String,
+    /// Largest overlap at the end.
+    pub max_overlap: f64,
+    /// |momentum| at the end.
+    pub momentum: f64,
+    /// Relaxation sweeps.
+    pub relaxation_iterations: u64,
+    /// `time.dt` of the run.
+    pub dt: f64,
+}
+
+fn final_positions(
+    s: &Scenario,
+) -> Result<(BTreeMap<u64, Vec<f64>>, crate::simulate::Trace, f64), CliError> {
+    let start = Instant::now();
+    let trace = simulate(s)?;
+    let wall = start.elapsed().as_secs_f64();
+    if let Some(f) = &trace.failure {
+        return Err(CliError::Physical(format!("{}: {f}", s.name())));
+    }
+    let map = trace
+        .grains
+        .iter()
+        .enumerate()
+        .map(|(k, g)| (k as u64, g.0.clone()))
+        .collect();
+    Ok((map, trace, wall))
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Runs the study (or one shard of it) and writes `study.csv`, `study.md` and
+/// `work_precision.png` into `out`.
+///
+/// # Errors
+/// [`CliError::Input`] for a bad scenario or variation, [`CliError::Physical`] if a run fails.
+pub fn study(
+    scenario: &Path,
+    vary: &[Vary],
+    shard: Option<Shard>,
+    out: &Path,
+) -> Result<(), CliError> {
+    let text = std::fs::read_to_string(scenario).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot read the scenario: {e}",
+            scenario.display()
+        ))
+    })?;
+    let base: Value = serde_json::from_str(&text)
+        .map_err(|e| CliError::Input(format!("{}: {e}", scenario.display())))?;
+    Scenario::from_json(&text, &scenario.display().to_string())
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    let mut combos: Vec<Vec<Value>> = vec![Vec::new()];
+    for v in vary {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                v.values
+                    .iter()
+                    .map(move |x| [c.clone(), vec![x.clone()]].concat())
+            })
+            .collect();
+    }
+    let shard = shard.unwrap_or(Shard { index: 1, count: 1 });
+    let mine: Vec<(usize, Vec<Value>)> = combos
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % shard.count == shard.index - 1)
+        .collect();
+    let bar = crate::run::progress_bar(mine.len() as u64);
+    let mut rows = Vec::new();
+    for (_, values) in &mine {
+        let mut doc = base.clone();
+        for (v, value) in vary.iter().zip(values) {
+            set_path(&mut doc, &v.path, value.clone()).map_err(CliError::Input)?;
+        }
+        let label = format!(
+            "{} with {}",
+            scenario.display(),
+            vary.iter()
+                .zip(values)
+                .map(|(v, x)| format!("{}={x}", v.path))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let s = Scenario::from_json(&doc.to_string(), &label)
+            .map_err(|e| CliError::Input(e.to_string()))?;
+        let (positions, trace, wall) = final_positions(&s)?;
+        let (error, reference) = match s.two_grain_case() {
+            Some(case) => {
+                let (m, b) = case.positions_at(s.time.t_end);
+                let e = distance(&positions[&(case.mother as u64)], &m)
+                    .max(distance(&positions[&(case.bud as u64)], &b));
+                (e, "closed_form")
+            }
+            None => {
+                let mut fine = s.clone();
+                fine.time.dt /= 4.0;
+                let (reference, _, _) = final_positions(&fine)?;
+                let e = positions
+                    .iter()
+                    .filter_map(|(id, x)| reference.get(id).map(|y| distance(x, y)))
+                    .fold(0.0, f64::max);
+                (e, "fine_run")
+            }
+        };
+        let last = trace.rows.last().expect("rows");
+        rows.push(StudyRow {
+            values: values.iter().map(Value::to_string).collect(),
+            steps: s.steps(),
+            wall_time_s: wall,
+            error,
+            reference: reference.to_string(),
+            max_overlap: last.max_overlap,
+            momentum: last.momentum.iter().map(|p| p * p).sum::<f64>().sqrt(),
+            relaxation_iterations: trace.total_iterations,
+            dt: s.time.dt,
+        });
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let paths: Vec<String> = vary.iter().map(|v| v.path.clone()).collect();
+    write_outputs(out, &paths, &rows)
+}
+
+const FIXED: [&str; 8] = [
+    "steps",
+    "wall_time_s",
+    "error",
+    "reference",
+    "max_overlap",
+    "momentum",
+    "relaxation_iterations",
+    "dt",
+];
+
+fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::Io(format!("{}: {e}", out.display())))?;
+    let mut csv = format!("{},{}\n", paths.join(","), FIXED.join(","));
+    for r in rows {
+        let quoted: Vec<String> = r.values.iter().map(|v| v.replace(',', ";")).collect();
+        writeln!(
+            csv,
+            "{},{},{},{:e},{},{:e},{:e},{},{}",
+            quoted.join(","),
+            r.steps,
+            r.wall_time_s,
+            r.error,
+            r.reference,
+            r.max_overlap,
+            r.momentum,
+            r.relaxation_iterations,
+            r.dt
+        )
+        .expect("write to String");
+    }
+    write_atomic(&out.join("study.csv"), csv.as_bytes())?;
+    // Group by the non-dt variables; fit the order of each group's error against dt.
+    let dt_column = paths.iter().position(|p| p == "time.dt");
+    let mut groups: BTreeMap<String, Vec<&StudyRow>> = BTreeMap::new();
+    for r in rows {
+        let key: Vec<String> = paths
+            .iter()
+            .zip(&r.values)
+            .enumerate()
+            .filter(|(k, _)| Some(*k) != dt_column)
+            .map(|(_, (p, v))| format!("{p}={v}"))
+            .collect();
+        groups
+            .entry(if key.is_empty() {
+                "all".into()
+            } else {
+                key.join(", ")
+            })
+            .or_default()
+            .push(r);
+    }
+    let mut md = String::from("# Study\n\n");
+    writeln!(
+        md,
+        "| {} | steps | wall time (s) | error | reference | sweeps |",
+        paths.join(" | ")
+    )
+    .expect("write");
+    writeln!(md, "|{}", "---|".repeat(paths.len() + 5)).expect("write");
+    for r in rows {
+        writeln!(
+            md,
+            "| {} | {} | {:.4} | {:.3e} | {} | {} |",
+            r.values.join(" | "),
+            r.steps,
+            r.wall_time_s,
+            r.error,
+            r.reference,
+            r.relaxation_iterations
+        )
+        .expect("write");
+    }
+    md.push_str("\n## Fitted order of the error in dt\n\n| variant | order |\n|---|---|\n");
+    let mut wp = Vec::new();
+    let mut ed = Vec::new();
+    for (k, (name, group)) in groups.iter().enumerate() {
+        let points: Vec<(f64, f64)> = group.iter().map(|r| (r.dt, r.error)).collect();
+        let order = if points.len() >= 2 {
+            fitted_order(&points)
+        } else {
+            f64::NAN
+        };
+        writeln!(md, "| {name} | {order:.3} |").expect("write");
+        let color = PALETTE[k % PALETTE.len()];
+        wp.push(Curve::new(
+            name.clone(),
+            group
+                .iter()
+                .map(|r| (r.wall_time_s.max(1e-9), r.error))
+                .collect(),
+            color,
+            Mark::Circles,
+        ));
+        ed.push(Curve::new(
+            format!("{name} (order {order:.2})"),
+            points,
+            color,
+            Mark::Circles,
+        ));
+    }
+    write_atomic(&out.join("study.md"), md.as_bytes())?;
+    let panels = [
+        Panel {
+            title: "error against wall time".into(),
+            x_label: "wall time (s)".into(),
+            y_label: "error".into(),
+            curves: wp,
+            log_x: true,
+            log_y: true,
+            legend: Legend::UpperRight,
+        },
+        Panel {
+            title: "error against dt".into(),
+            x_label: "dt".into(),
+            y_label: "error".into(),
+            curves: ed,
+            log_x: true,
+            log_y: true,
+            legend: Legend::LowerRight,
+        },
+    ];
+    let png = out.join("work_precision.png");
+    let tmp = crate::output::temporary_name(&png);
+    plot::save_panels(&tmp, (1400, 600), (1, 2), &panels).map_err(CliError::Io)?;
+    std::fs::rename(&tmp, &png).map_err(|e| CliError::Io(format!("{}: {e}", png.display())))
+}
+
+/// Joins the `study.csv` of each part into `out` (and redraws `study.md` and the plot).
+///
+/// # Errors
+/// [`CliError::Input`] if a part is missing or the parts' columns differ.
+pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
+    let mut header: Option<Vec<String>> = None;
+    let mut rows = Vec::new();
+    for dir in parts {
+        let path = dir.join("study.csv");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| CliError::Input(format!("{}: cannot read: {e}", path.display())))?;
+        let mut lines = text.lines();
+        let h: Vec<String> = lines
+            .next()
+            .unwrap_or_default()
+            .split(',')
+            .map(String::from)
+            .collect();
+        if header.as_ref().is_some_and(|x| *x != h) {
+            return Err(CliError::Input(format!(
+                "{}: columns differ from the first part",
+                path.display()
+            )));
+        }
+        let n = h.len() - FIXED.len();
+        for line in lines {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |k: usize| {
+                f.get(n + k)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .unwrap_or(f64::NAN)
+            };
+            rows.push(StudyRow {
+                values: f[..n].iter().map(|v| v.replace(';', ",")).collect(),
+                steps: num(0) as u64,
+                wall_time_s: num(1),
+                error: num(2),
+                reference: f.get(n + 3).unwrap_or(&"").to_string(),
+                max_overlap: num(4),
+                momentum: num(5),
+                relaxation_iterations: num(6) as u64,
+                dt: num(7),
+            });
+        }
+        header = Some(h);
+    }
+    let header = header.ok_or_else(|| CliError::Input("--merge: no parts".into()))?;
+    let paths: Vec<String> = header[..header.len() - FIXED.len()].to_vec();
+    write_outputs(out, &paths, &rows)
+}

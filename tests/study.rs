@@ -1,0 +1,155 @@
+//! `colony study`: fitted orders on the seed's scene in 2-D and 3-D, sharding and merging.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+
+use colony::cli::simulate::fitted_order;
+use common::{colony, repo};
+
+const DTS: &str = "time.dt=0.03125,0.015625,0.0078125,0.00390625,0.001953125";
+
+/// (weighting, dt, error) of each row of a `study.csv`.
+fn rows(dir: &Path) -> Vec<(String, f64, f64)> {
+    let text = fs::read_to_string(dir.join("study.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (dt, w, e) = (
+        col("time.dt"),
+        col("relaxation.mass_weighting"),
+        col("error"),
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[w].to_string(),
+                f[dt].parse().unwrap(),
+                f[e].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_study_fits_order_one_and_two_for_the_two_weightings_in_2d_and_3d() {
+    let tmp = tempfile::tempdir().unwrap();
+    for file in ["paper_two_grains.json", "paper_two_spheres_3d.json"] {
+        let out = tmp.path().join(file);
+        let o = colony(
+            tmp.path(),
+            &[
+                "study",
+                repo(&format!("scenarios/{file}")).to_str().unwrap(),
+                "--vary",
+                DTS,
+                "--vary",
+                "relaxation.mass_weighting=end_of_step,midpoint",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            None,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let rows = rows(&out);
+        assert_eq!(rows.len(), 10);
+        for (weighting, expected) in [("\"end_of_step\"", 1.0), ("\"midpoint\"", 2.0)] {
+            let points: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.0 == weighting)
+                .map(|r| (r.1, r.2))
+                .collect();
+            let order = fitted_order(&points);
+            assert!(
+                (order - expected).abs() < 0.05,
+                "{file} {weighting}: order {order}"
+            );
+        }
+        let md = fs::read_to_string(out.join("study.md")).unwrap();
+        assert!(
+            md.contains("closed_form")
+                && md.contains("| relaxation.mass_weighting=\"midpoint\" | 2.0"),
+            "{md}"
+        );
+        assert!(out.join("work_precision.png").is_file());
+    }
+}
+
+#[test]
+fn shards_merge_into_the_whole_study() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = repo("scenarios/paper_two_grains.json");
+    let run = |extra: &[&str], out: &str| {
+        let mut args = vec![
+            "study",
+            scen.to_str().unwrap(),
+            "--vary",
+            DTS,
+            "--vary",
+            "relaxation.mass_weighting=end_of_step,midpoint",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        let o = colony(tmp.path(), &args, None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&[], "whole");
+    run(&["--shard", "1/3"], "p1");
+    run(&["--shard", "2/3"], "p2");
+    run(&["--shard", "3/3"], "p3");
+    let o = colony(
+        tmp.path(),
+        &["study", "--merge", "p1", "p2", "p3", "--out", "merged"],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut whole = rows(&tmp.path().join("whole"));
+    let mut merged = rows(&tmp.path().join("merged"));
+    let key = |r: &(String, f64, f64)| (r.0.clone(), r.1.to_bits());
+    whole.sort_by_key(key);
+    merged.sort_by_key(key);
+    assert_eq!(
+        whole, merged,
+        "errors are deterministic; only wall times may differ"
+    );
+}
+
+#[test]
+fn a_bad_variation_is_bad_input() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = repo("scenarios/paper_two_grains.json");
+    let o = colony(
+        tmp.path(),
+        &[
+            "study",
+            scen.to_str().unwrap(),
+            "--vary",
+            "time.dt=-1",
+            "--out",
+            "o",
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("time.dt"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = colony(
+        tmp.path(),
+        &[
+            "study",
+            scen.to_str().unwrap(),
+            "--vary",
+            "nonsense",
+            "--out",
+            "o",
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+}
