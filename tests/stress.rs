@@ -79,6 +79,24 @@ fn every_stress_scene_has_its_documented_outcome() {
                 );
                 assert_eq!(json(&out.join("summary.json"))["status"], "unstable");
             }
+            "overflow" => {
+                // A position overflows to infinity: detected, reported, never written.
+                assert_eq!(code, Some(3), "{err}");
+                assert!(
+                    err.contains("non-finite position of grain 0 at step 1"),
+                    "{err}"
+                );
+                let s = json(&out.join("summary.json"));
+                assert_eq!(s["status"], "non_finite");
+                assert!(
+                    s["com"][0].is_f64(),
+                    "the summary reports the last good state"
+                );
+                assert_eq!(
+                    json(&out.join("last_good.json"))["grains"][0]["position"][0],
+                    1e307
+                );
+            }
             "no_convergence" => {
                 assert_eq!(code, Some(3), "{err}");
                 assert!(err.contains("did not converge at step 51"), "{err}");
@@ -117,7 +135,7 @@ fn every_stress_scene_has_its_documented_outcome() {
             }
         }
     }
-    assert_eq!(seen, 11, "a stress scene without an expected outcome");
+    assert_eq!(seen, 12, "a stress scene without an expected outcome");
 }
 
 fn check(name: &str, s: &Value, grains: &[Value]) {

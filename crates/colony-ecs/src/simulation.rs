@@ -413,6 +413,17 @@ impl<V: Vector> Simulation<V> {
     /// A [`StepFailure`] if the relaxation did not converge or the state became non-finite;
     /// the simulation must not be stepped again after that.
     pub fn step(&mut self) -> Result<(), StepFailure> {
+        let before = *self.world.resource::<StepStats<V>>();
+        let failure = self.run_step();
+        if failure.is_err() {
+            // The invariants reported after a failure are those of the last good state.
+            *self.world.resource_mut::<StepStats<V>>() = before;
+            self.world.resource_mut::<SeriesBuffer<V>>().rows.clear();
+        }
+        failure
+    }
+
+    fn run_step(&mut self) -> Result<(), StepFailure> {
         self.schedule.run(&mut self.world);
         let clock = self.clock();
         let relax = *self.world.resource::<RelaxationStats>();
