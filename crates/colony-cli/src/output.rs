@@ -114,15 +114,7 @@ impl SeriesWriter {
     /// # Errors
     /// [`CliError::Io`] naming the file.
     pub fn create<V: Vector>(path: &Path, tracked: usize) -> Result<Self, CliError> {
-        let tmp = temporary_name(path);
-        let file =
-            File::create(&tmp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
-        let mut w = Self {
-            path: path.to_path_buf(),
-            tmp,
-            out: BufWriter::new(file),
-            rows: 0,
-        };
+        let mut w = Self::open(path)?;
         let axes = &AXES[..V::DIM];
         let mut cols: Vec<String> = ["step", "t", "grains", "mass"].map(String::from).to_vec();
         cols.extend(axes.iter().map(|a| format!("com_{a}")));
@@ -144,20 +136,25 @@ impl SeriesWriter {
     /// # Errors
     /// [`CliError::Io`] naming the file.
     pub fn create_with_lines(path: &Path, lines: &[&str]) -> Result<Self, CliError> {
-        let tmp = temporary_name(path);
-        let file =
-            File::create(&tmp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
-        let mut w = Self {
-            path: path.to_path_buf(),
-            tmp,
-            out: BufWriter::new(file),
-            rows: 0,
-        };
+        let mut w = Self::open(path)?;
         for l in lines {
             w.line(l)?;
         }
         w.rows = lines.len().saturating_sub(1) as u64;
         Ok(w)
+    }
+
+    /// An empty writer on the temporary of `path`.
+    fn open(path: &Path) -> Result<Self, CliError> {
+        let tmp = temporary_name(path);
+        let file =
+            File::create(&tmp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            out: BufWriter::new(file),
+            rows: 0,
+        })
     }
 
     /// Data rows written so far.

@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 use crate::geometry::{ContactList, Pair, colour_pairs, normal_and_distance};
 use crate::math::Vector;
-use crate::relaxation::shares;
+use crate::relaxation::{SharedVectors, shares};
 
 const MIN_COLOUR_LEN: usize = 1024;
 
@@ -133,29 +133,6 @@ pub fn build_hierarchy<V: Vector>(
     levels
 }
 
-/// Shared cluster translations: relaxed atomics, written by one task per colour.
-struct Offsets {
-    bits: Vec<AtomicU64>,
-}
-
-impl Offsets {
-    fn zeros<V: Vector>(n: usize) -> Self {
-        Self {
-            bits: (0..n * V::DIM)
-                .map(|_| AtomicU64::new(0f64.to_bits()))
-                .collect(),
-        }
-    }
-    fn get<V: Vector>(&self, k: usize) -> V {
-        V::from_fn(|c| f64::from_bits(self.bits[k * V::DIM + c].load(Ordering::Relaxed)))
-    }
-    fn set<V: Vector>(&self, k: usize, v: V) {
-        for c in 0..V::DIM {
-            self.bits[k * V::DIM + c].store(v.component(c).to_bits(), Ordering::Relaxed);
-        }
-    }
-}
-
 /// Relaxes the clusters of `level` against each other for `sweeps` sweeps, then moves every grain
 /// by its cluster's translation (adding it to `displacements`). `mu` holds the level's accumulated
 /// separations. Returns the number of fine crossing-pair visits (the work done).
@@ -174,7 +151,8 @@ pub fn relax_level<V: Vector>(
     sweeps: u32,
 ) -> u64 {
     let clusters = level.masses.len();
-    let y = Offsets::zeros::<V>(clusters);
+    // Cluster translations, written by one task per colour.
+    let y = SharedVectors::from(&vec![V::ZERO; clusters]);
     let mu_shared: Vec<AtomicU64> = mu.iter().map(|m| AtomicU64::new(m.to_bits())).collect();
     let x: &[V] = positions;
     for _ in 0..sweeps {

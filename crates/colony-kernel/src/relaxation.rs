@@ -133,12 +133,12 @@ struct PairMove<V> {
 /// Vectors shared by the tasks of one colour: each component is an `AtomicU64` holding `f64`
 /// bits. Pairs of one colour touch disjoint grains, so relaxed loads and stores never race; the
 /// end of each colour's parallel loop orders it before the next colour.
-struct SharedVectors {
+pub(crate) struct SharedVectors {
     bits: Vec<AtomicU64>,
 }
 
 impl SharedVectors {
-    fn from<V: Vector>(v: &[V]) -> Self {
+    pub(crate) fn from<V: Vector>(v: &[V]) -> Self {
         Self {
             bits: v
                 .iter()
@@ -147,11 +147,11 @@ impl SharedVectors {
         }
     }
 
-    fn get<V: Vector>(&self, k: usize) -> V {
+    pub(crate) fn get<V: Vector>(&self, k: usize) -> V {
         V::from_fn(|c| f64::from_bits(self.bits[k * V::DIM + c].load(Ordering::Relaxed)))
     }
 
-    fn set<V: Vector>(&self, k: usize, x: V) {
+    pub(crate) fn set<V: Vector>(&self, k: usize, x: V) {
         for c in 0..V::DIM {
             self.bits[k * V::DIM + c].store(x.component(c).to_bits(), Ordering::Relaxed);
         }
