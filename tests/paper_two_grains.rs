@@ -173,6 +173,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         Solver::GaussSeidel,
         Solver::Pgs,
         Solver::Multilevel,
+        Solver::Apgd,
     ] {
         let mut s = base.clone();
         s.relaxation.as_mut().unwrap().solver = solver;
@@ -186,6 +187,9 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
             // The warm start predicts linear growth exactly: sweeps only where growth starts and
             // stops.
             // (Multilevel smooths the grains with pgs first, and a lone pair needs no more.)
+            // Apgd's projected gradient steps are shorter than a pair projection (a fraction
+            // 1/L of the gap): a few per growing step.
+            Solver::Apgd => assert!(sweeps <= 5 * 250, "apgd took {sweeps} steps"),
             Solver::Pgs | Solver::Multilevel => {
                 assert!(sweeps <= 4, "{solver:?} took {sweeps} sweeps")
             }

@@ -8,12 +8,13 @@ use colony::kernel::relaxation::{Method, RelaxParams, Relaxer, momentum};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const METHODS: [Method; 5] = [
+const METHODS: [Method; 6] = [
     Method::Jacobi,
     Method::JacobiAveraged,
     Method::GaussSeidel,
     Method::Pgs,
     Method::Multilevel,
+    Method::Apgd,
 ];
 
 fn runner(cases: u32) -> TestRunner {

@@ -227,6 +227,7 @@ impl<V: Vector> Simulation<V> {
                     Solver::GaussSeidel => Method::GaussSeidel,
                     Solver::Pgs => Method::Pgs,
                     Solver::Multilevel => Method::Multilevel,
+                    Solver::Apgd => Method::Apgd,
                 },
                 warm_start: 1.0,
             }));

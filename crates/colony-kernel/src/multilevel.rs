@@ -309,6 +309,21 @@ mod tests {
     }
 
     #[test]
+    fn apgd_reaches_the_least_displacement_state_in_fewer_sweeps_than_pgs() {
+        let (cost_pgs, sweeps_pgs, _) = solve(Method::Pgs, 1.0);
+        let (cost_apgd, sweeps_apgd, p) = solve(Method::Apgd, 1.0);
+        assert!(p < 1e-12, "momentum {p}");
+        assert!(
+            (cost_apgd / cost_pgs - 1.0).abs() < 1e-6,
+            "pgs {cost_pgs} vs apgd {cost_apgd}"
+        );
+        assert!(
+            sweeps_apgd * 2 < sweeps_pgs,
+            "apgd {sweeps_apgd} vs pgs {sweeps_pgs}"
+        );
+    }
+
+    #[test]
     fn multilevel_is_fast_over_relaxed_but_pgs_is_the_least_displacement_state() {
         let (cost_pgs, sweeps_pgs, p_pgs) = solve(Method::Pgs, 1.0);
         let (cost_ml1, sweeps_ml1, p_ml1) = solve(Method::Multilevel, 1.0);

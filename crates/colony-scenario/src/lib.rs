@@ -300,6 +300,8 @@ pub enum Solver {
     /// `pgs` on the grains with rigid-cluster coarse levels that carry a jammed colony's
     /// expansion in a few cycles.
     Multilevel,
+    /// Experimental: Nesterov-accelerated projected gradient on the linearised dual.
+    Apgd,
 }
 
 /// The implicit overlap relaxation.
