@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use crate::geometry::{ContactList, Pair, normal_and_distance};
+use crate::geometry::{ContactList, Pair, max_overlap, normal_and_distance};
 use crate::math::Vector;
 
 /// Work smaller than this many items runs on the calling thread (rayon splitting costs more).
@@ -574,19 +574,9 @@ impl<V: Vector> Relaxer<V> {
             guess.clone_from(&mu);
             self.mu = mu;
             // The true (nonlinear) overlaps: re-linearise if the linear answer is not enough.
-            let (worst, index) = {
-                let mut best = (0.0, usize::MAX);
-                for (p, &[i, j]) in pairs.iter().enumerate() {
-                    let (i, j) = (i as usize, j as usize);
-                    let xi = radii[i] + radii[j] - (positions[i] - positions[j]).length();
-                    if xi > best.0 {
-                        best = (xi, p);
-                    }
-                }
-                best
-            };
+            let (worst, worst_pair) = max_overlap(positions, radii, pairs);
             report.max_overlap = worst;
-            report.worst_pair = (worst > 0.0).then(|| pairs[index]);
+            report.worst_pair = worst_pair;
             report.converged = report.converged && worst <= params.tolerance;
             if report.converged || iterations >= params.max_iterations {
                 return report;
@@ -658,12 +648,7 @@ impl<V: Vector> Relaxer<V> {
                         let new = target(old, gap);
                         let delta = new - old;
                         if delta != 0.0 {
-                            let (si, sj) = shares(masses[i], masses[j]);
-                            let (di, dj) = (n * (delta * si), n * (delta * sj));
-                            x.set(i, xi + di);
-                            x.set(j, xj - dj);
-                            d.set(i, d.get::<V>(i) + di);
-                            d.set(j, d.get::<V>(j) - dj);
+                            separate(&x, &d, [i, j], [xi, xj], n, delta, masses);
                         }
                         mu[p].store(new.to_bits(), Ordering::Relaxed);
                     });
@@ -685,12 +670,7 @@ impl<V: Vector> Relaxer<V> {
                             let (i, j) = (i as usize, j as usize);
                             let (xi, xj): (V, V) = (x.get(i), x.get(j));
                             let (n, _) = normal_and_distance(xi, xj);
-                            let (si, sj) = shares(masses[i], masses[j]);
-                            let (di, dj) = (n * (start * si), n * (start * sj));
-                            x.set(i, xi + di);
-                            x.set(j, xj - dj);
-                            d.set(i, d.get::<V>(i) + di);
-                            d.set(j, d.get::<V>(j) - dj);
+                            separate(&x, &d, [i, j], [xi, xj], n, start, masses);
                         }
                         mu[p].store(start.max(0.0).to_bits(), Ordering::Relaxed);
                     });
@@ -732,6 +712,25 @@ impl<V: Vector> Relaxer<V> {
         }
         report
     }
+}
+
+/// Moves grains `i` and `j` (now at `xs`) apart along `n` by `amount`, each by its mass share,
+/// and adds the moves to their displacements. Only the task owning the pair's colour calls it.
+fn separate<V: Vector>(
+    x: &SharedVectors,
+    d: &SharedVectors,
+    [i, j]: [usize; 2],
+    [xi, xj]: [V; 2],
+    n: V,
+    amount: f64,
+    masses: &[f64],
+) {
+    let (si, sj) = shares(masses[i], masses[j]);
+    let (di, dj) = (n * (amount * si), n * (amount * sj));
+    x.set(i, xi + di);
+    x.set(j, xj - dj);
+    d.set(i, d.get::<V>(i) + di);
+    d.set(j, d.get::<V>(j) - dj);
 }
 
 /// Largest overlap (with its pair) and, if `held`, the largest gap of a pair holding a
