@@ -174,6 +174,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         Solver::Pgs,
         Solver::Multilevel,
         Solver::Apgd,
+        Solver::Mprgp,
     ] {
         let mut s = base.clone();
         s.relaxation.as_mut().unwrap().solver = solver;
@@ -190,6 +191,8 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
             // Apgd's projected gradient steps are shorter than a pair projection (a fraction
             // 1/L of the gap): a few per growing step.
             Solver::Apgd => assert!(sweeps <= 5 * 250, "apgd took {sweeps} steps"),
+            // Conjugate gradients solve a lone pair's linear problem in one step.
+            Solver::Mprgp => assert!(sweeps <= 2 * 250, "mprgp took {sweeps} steps"),
             Solver::Pgs | Solver::Multilevel => {
                 assert!(sweeps <= 4, "{solver:?} took {sweeps} sweeps")
             }

@@ -8,13 +8,14 @@ use colony::kernel::relaxation::{Method, RelaxParams, Relaxer, momentum};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const METHODS: [Method; 6] = [
+const METHODS: [Method; 7] = [
     Method::Jacobi,
     Method::JacobiAveraged,
     Method::GaussSeidel,
     Method::Pgs,
     Method::Multilevel,
     Method::Apgd,
+    Method::Mprgp,
 ];
 
 fn runner(cases: u32) -> TestRunner {

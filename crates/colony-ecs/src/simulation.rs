@@ -228,6 +228,7 @@ impl<V: Vector> Simulation<V> {
                     Solver::Pgs => Method::Pgs,
                     Solver::Multilevel => Method::Multilevel,
                     Solver::Apgd => Method::Apgd,
+                    Solver::Mprgp => Method::Mprgp,
                 },
                 warm_start: 1.0,
             }));

@@ -10,11 +10,14 @@
 //! | [`growth`] | the growth law (seed Eq. 5) |
 //! | [`geometry`] | overlap, normals, contact detection, the per-grain incidence table |
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
+//! | [`dual`] | the least-displacement problem linearised, and its accelerated solvers |
+//! | [`multilevel`] | rigid-cluster coarse levels (experimental) |
 //! | [`forces`] | the linear spring-dashpot baseline |
 //! | [`integrate`] | explicit integrators |
 //! | [`reference`](mod@reference) | closed-form references |
 
 pub mod budding;
+pub mod dual;
 pub mod forces;
 pub mod geometry;
 pub mod growth;

@@ -324,6 +324,20 @@ mod tests {
     }
 
     #[test]
+    fn mprgp_reaches_the_least_displacement_state_in_fewer_steps_than_apgd() {
+        let (cost_pgs, sweeps_pgs, _) = solve(Method::Pgs, 1.0);
+        let (_, sweeps_apgd, _) = solve(Method::Apgd, 1.0);
+        let (cost, sweeps, p) = solve(Method::Mprgp, 1.0);
+        assert!(p < 1e-12, "momentum {p}");
+        assert!(
+            (cost / cost_pgs - 1.0).abs() < 1e-6,
+            "pgs {cost_pgs} vs mprgp {cost}"
+        );
+        eprintln!("jammed patch: pgs {sweeps_pgs}, apgd {sweeps_apgd}, mprgp {sweeps}");
+        assert!(sweeps < sweeps_apgd, "mprgp {sweeps} vs apgd {sweeps_apgd}");
+    }
+
+    #[test]
     fn multilevel_is_fast_over_relaxed_but_pgs_is_the_least_displacement_state() {
         let (cost_pgs, sweeps_pgs, p_pgs) = solve(Method::Pgs, 1.0);
         let (cost_ml1, sweeps_ml1, p_ml1) = solve(Method::Multilevel, 1.0);

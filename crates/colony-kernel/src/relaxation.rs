@@ -11,6 +11,8 @@
 //! | `JacobiAveraged` | as `Jacobi`, each pair's move divided by its grains' overlapping contacts | nothing |
 //! | `GaussSeidel` | pairs colour by colour, each seeing the moves before it | nothing |
 //! | `Pgs` | as `GaussSeidel` | each pair's accumulated separation `μ ≥ 0` |
+//! | `Multilevel` | as `Pgs`, plus rigid-cluster coarse levels ([`crate::multilevel`]) | as `Pgs` |
+//! | `Apgd`, `Mprgp` | all pairs at once, on the problem linearised at the call's start ([`crate::dual`]) | as `Pgs` |
 //!
 //! A projection that only ever pushes reaches *a* non-overlapping state, not the least-displacement
 //! one: over-pushed grains stay apart. `Pgs` is projected Gauss–Seidel on the dual of
@@ -29,6 +31,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
+use crate::dual;
 use crate::geometry::{ContactList, Pair, max_overlap, normal_and_distance};
 use crate::math::Vector;
 
@@ -54,6 +57,9 @@ pub enum Method {
     /// Nesterov-accelerated projected gradient on the dual linearised at the call's start
     /// (experimental).
     Apgd,
+    /// Projected conjugate gradients (Dostál's MPRGP) on the same dual; falls back to `Pgs` when
+    /// a grain's mass is zero or not finite (the dual cannot be scaled).
+    Mprgp,
 }
 
 /// `Multilevel`: `Pgs` sweeps on the grains per cycle.
@@ -243,8 +249,15 @@ impl<V: Vector> Relaxer<V> {
             Method::GaussSeidel | Method::Pgs => {
                 self.relax_coloured(positions, displacements, radii, masses, contacts, params)
             }
-            Method::Apgd => {
-                self.relax_apgd(positions, displacements, radii, masses, contacts, params)
+            Method::Mprgp if !dual::scalable(masses) => {
+                let pgs = RelaxParams {
+                    method: Method::Pgs,
+                    ..*params
+                };
+                self.relax_coloured(positions, displacements, radii, masses, contacts, &pgs)
+            }
+            Method::Apgd | Method::Mprgp => {
+                self.relax_dual(positions, displacements, radii, masses, contacts, params)
             }
             Method::Multilevel => {
                 self.relax_multilevel(positions, displacements, radii, masses, contacts, params)
@@ -431,7 +444,10 @@ impl<V: Vector> Relaxer<V> {
             });
     }
 
-    fn relax_apgd(
+    /// `Apgd` and `Mprgp`: solve the problem linearised at the current positions (see
+    /// [`crate::dual`]), apply the answer, and re-linearise while the true overlaps are above the
+    /// tolerance. `iterations` counts inner steps over all linearisations.
+    fn relax_dual(
         &mut self,
         positions: &mut [V],
         displacements: &mut [V],
@@ -441,145 +457,48 @@ impl<V: Vector> Relaxer<V> {
         params: &RelaxParams,
     ) -> RelaxReport {
         let pairs = &contacts.pairs[..];
-        let inc = &contacts.incidence;
         self.remap(pairs);
         let np = pairs.len();
         let mut iterations = 0u32;
         let mut visits = 0u64;
         // This step's separations: none applied yet; the last step's are the first guess.
         let mut applied = vec![0.0; np];
-        let mut guess: Vec<f64> = self
+        let mut mu: Vec<f64> = self
             .mu
             .iter()
             .map(|m| m * params.warm_start.max(0.0))
             .collect();
         loop {
-            let x0 = positions.to_vec();
-            let lin: Vec<(V, f64, f64, f64)> = pairs
-                .par_iter()
-                .with_min_len(MIN_PARALLEL_LEN)
-                .map(|&[i, j]| {
-                    let (i, j) = (i as usize, j as usize);
-                    let (n, dist) = normal_and_distance(x0[i], x0[j]);
-                    let (si, sj) = shares(masses[i], masses[j]);
-                    (n, si, sj, dist - radii[i] - radii[j])
-                })
-                .collect();
-            // Linear gaps for separations `mu` (`mu0` is already applied in x0).
-            let mu0 = applied.clone();
-            let apply = |delta: &[f64], out: &mut Vec<f64>| {
-                let dx: Vec<V> = (0..positions.len())
-                    .into_par_iter()
-                    .with_min_len(MIN_PARALLEL_LEN)
-                    .map(|k| {
-                        let mut s = V::ZERO;
-                        for &(p, first) in inc.of(k) {
-                            let (n, si, sj, _) = lin[p as usize];
-                            if first {
-                                s += n * (delta[p as usize] * si);
-                            } else {
-                                s -= n * (delta[p as usize] * sj);
-                            }
-                        }
-                        s
-                    })
-                    .collect();
-                out.clear();
-                out.par_extend(
-                    pairs
-                        .par_iter()
-                        .zip(lin.par_iter())
-                        .with_min_len(MIN_PARALLEL_LEN)
-                        .map(|(&[i, j], &(n, _, _, _))| (dx[i as usize] - dx[j as usize]).dot(n)),
-                );
-                dx
+            let lin = dual::Linearised::new(positions, radii, masses, contacts);
+            let budget = params.max_iterations - iterations;
+            let solve = match params.method {
+                Method::Mprgp => {
+                    dual::solve_mprgp(&lin, masses, &applied, &mut mu, params.tolerance, budget)
+                }
+                _ => dual::solve_apgd(&lin, &applied, &mut mu, params.tolerance, budget),
             };
-            // Largest eigenvalue of the linear map, by power iteration.
-            let mut v: Vec<f64> = (0..np).map(|p| 1.0 + (p % 7) as f64 * 0.1).collect();
-            let mut w = Vec::with_capacity(np);
-            let mut lmax: f64 = 1.0;
-            for _ in 0..12 {
-                apply(&v, &mut w);
-                let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
-                let vn = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-                if norm <= 0.0 || vn <= 0.0 {
-                    break;
-                }
-                lmax = norm / vn;
-                v.iter_mut().zip(&w).for_each(|(a, b)| *a = b / norm);
-            }
-            visits += 12 * np as u64;
-            let t = 1.0 / (1.1 * lmax.max(1.0));
-            let mut mu = guess.clone();
-            let mut prev = guess.clone();
-            let mut y = guess.clone();
-            let mut c = Vec::with_capacity(np);
-            let mut theta_k = 1.0f64;
-            let mut report;
-            loop {
-                let delta: Vec<f64> = y.iter().zip(&mu0).map(|(a, b)| a - b).collect();
-                apply(&delta, &mut c);
-                c.iter_mut().zip(&lin).for_each(|(c, l)| *c += l.3);
-                visits += np as u64;
-                // Convergence on the current iterate y.
-                let (worst, held) = y.iter().zip(&c).fold((0.0f64, 0.0f64), |(w, h), (&m, &g)| {
-                    (w.max(-g), if m > 0.0 { h.max(g) } else { h })
-                });
-                report = RelaxReport {
-                    iterations,
-                    max_overlap: worst.max(0.0),
-                    worst_pair: None,
-                    max_held_gap: held.max(0.0),
-                    pair_visits: visits,
-                    converged: worst <= params.tolerance && held <= params.tolerance,
-                };
-                if report.converged || iterations >= params.max_iterations {
-                    mu.clone_from(&y);
-                    break;
-                }
-                iterations += 1;
-                let next: Vec<f64> = y
-                    .iter()
-                    .zip(&c)
-                    .map(|(&m, &g)| (m - t * g).max(0.0))
-                    .collect();
-                // Gradient restart: drop the momentum when it points uphill.
-                let uphill: f64 = c
-                    .iter()
-                    .zip(next.iter().zip(&mu))
-                    .map(|(g, (a, b))| g * (a - b))
-                    .sum();
-                let theta_next = (1.0 + (1.0 + 4.0 * theta_k * theta_k).sqrt()) / 2.0;
-                let beta = if uphill > 0.0 {
-                    0.0
-                } else {
-                    (theta_k - 1.0) / theta_next
-                };
-                theta_k = if uphill > 0.0 { 1.0 } else { theta_next };
-                prev.clone_from(&mu);
-                mu = next;
-                y = mu
-                    .iter()
-                    .zip(&prev)
-                    .map(|(a, b)| a + beta * (a - b))
-                    .collect();
-            }
-            let delta: Vec<f64> = mu.iter().zip(&mu0).map(|(a, b)| a - b).collect();
-            let dx = apply(&delta, &mut c);
+            iterations += solve.iterations;
+            visits += solve.products * np as u64;
+            let delta: Vec<f64> = mu.iter().zip(&applied).map(|(a, b)| a - b).collect();
+            let dx = lin.moves(&delta);
             for k in 0..positions.len() {
                 positions[k] += dx[k];
                 displacements[k] += dx[k];
             }
             applied.clone_from(&mu);
-            guess.clone_from(&mu);
-            self.mu = mu;
+            self.mu.clone_from(&mu);
             // The true (nonlinear) overlaps: re-linearise if the linear answer is not enough.
             let (worst, worst_pair) = max_overlap(positions, radii, pairs);
-            report.max_overlap = worst;
-            report.worst_pair = worst_pair;
-            report.converged = report.converged && worst <= params.tolerance;
-            if report.converged || iterations >= params.max_iterations {
-                return report;
+            let converged = solve.converged && worst <= params.tolerance;
+            if converged || iterations >= params.max_iterations {
+                return RelaxReport {
+                    iterations,
+                    max_overlap: worst,
+                    worst_pair,
+                    max_held_gap: solve.max_held_gap,
+                    pair_visits: visits,
+                    converged,
+                };
             }
         }
     }
@@ -1019,6 +938,7 @@ mod parity {
             Method::Pgs,
             Method::Multilevel,
             Method::Apgd,
+            Method::Mprgp,
         ] {
             let (x1, d1, rep1) = relax_on(1, method, &x0, &r, &m);
             let (x2, d2, rep2) = relax_on(2, method, &x0, &r, &m);

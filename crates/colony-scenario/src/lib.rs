@@ -302,6 +302,8 @@ pub enum Solver {
     Multilevel,
     /// Experimental: Nesterov-accelerated projected gradient on the linearised dual.
     Apgd,
+    /// Projected conjugate gradients (MPRGP) on the linearised dual.
+    Mprgp,
 }
 
 /// The implicit overlap relaxation.

@@ -1,0 +1,681 @@
+//! The least-displacement problem linearised at a state, and the two solvers that work on it
+//! directly: `Apgd` and `Mprgp` (see [`Method`](crate::relaxation::Method)).
+//!
+//! At positions `x₀`, a pair `p = (i, j)` with unit normal `n_p` (from `j` to `i`) and gap `c_p`
+//! is separated by `μ_p ≥ 0`: grain `i` moves by `s_i μ_p n_p`, grain `j` by `−s_j μ_p n_p`,
+//! with the mass shares `s_i = m_j / (m_i + m_j)`, `s_j = m_i / (m_i + m_j)` (momentum exact). To
+//! first order the gaps become `c + G μ`, where `G = K W⁻¹`, `K = A M⁻¹ Aᵀ` is the contact graph's
+//! dual operator and `W = diag(1/m_i + 1/m_j)`; `G` has a unit diagonal. The least-displacement
+//! state `min Σ m_i |Δx_i|²` subject to `c + G μ ≥ 0` is the minimiser over `μ ≥ 0` of
+//!
+//! ```text
+//! J(μ) = ½ μᵀ H μ + (ρ ∘ c)ᵀ μ,     H = diag(ρ) G  (symmetric),  ρ_p = m_i m_j / (m_i + m_j),
+//! ```
+//!
+//! whose gradient is `ρ ∘ gap`. Both solvers stop on the same test as `Pgs`: no overlap above the
+//! tolerance and no pair holding a separation with a gap above it (complementarity).
+//!
+//! * `Apgd`: Nesterov-accelerated projected gradient in `μ` with gradient restarts.
+//! * `Mprgp`: Dostál's *modified proportioning with reduced gradient projections*, conjugate
+//!   gradients on the face of the free pairs (`μ > 0`), expansion steps (a projected gradient
+//!   step once CG would cross a bound) and proportioning steps (release pairs whose gradient asks
+//!   for a separation), on the diagonally scaled variables `u = √ρ ∘ μ` (scaled `H` has a unit
+//!   diagonal). It is conjugate gradients once the active set is known, so its step count grows
+//!   like the square root of the condition number, not like it.
+//!
+//! Reductions (dot products, maxima) are taken over fixed-size chunks in a fixed order, so the
+//! answer is bit-identical whatever the thread count.
+
+use rayon::prelude::*;
+
+use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
+use crate::math::Vector;
+use crate::relaxation::shares;
+
+/// Work on fewer items runs on the calling thread: waking a second thread for a pass over a
+/// few thousand pairs costs more than the pass (measured: a quarter of the run in the
+/// scheduler at 4096 grains).
+const MIN_PARALLEL_LEN: usize = if cfg!(test) { 1024 } else { 32768 };
+/// Reductions sum chunks of this many terms, then the chunk sums in order.
+const CHUNK: usize = 4096;
+
+/// The contacts of a state, linearised.
+pub(crate) struct Linearised<'a, V> {
+    pairs: &'a [Pair],
+    inc: &'a Incidence,
+    grains: usize,
+    /// Normal, shares and gap of each pair at the linearisation point.
+    lin: Vec<(V, f64, f64, f64)>,
+}
+
+impl<'a, V: Vector> Linearised<'a, V> {
+    pub(crate) fn new(
+        positions: &[V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &'a ContactList,
+    ) -> Self {
+        let pairs = &contacts.pairs[..];
+        let lin = pairs
+            .par_iter()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .map(|&[i, j]| {
+                let (i, j) = (i as usize, j as usize);
+                let (n, dist) = normal_and_distance(positions[i], positions[j]);
+                let (si, sj) = shares(masses[i], masses[j]);
+                (n, si, sj, dist - radii[i] - radii[j])
+            })
+            .collect();
+        Self {
+            pairs,
+            inc: &contacts.incidence,
+            grains: positions.len(),
+            lin,
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// The gap of pair `p` at the linearisation point.
+    pub(crate) fn gap(&self, p: usize) -> f64 {
+        self.lin[p].3
+    }
+
+    /// The grains' moves for pair separations `delta`.
+    pub(crate) fn moves(&self, delta: &[f64]) -> Vec<V> {
+        (0..self.grains)
+            .into_par_iter()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .map(|k| {
+                let mut s = V::ZERO;
+                for &(p, first) in self.inc.of(k) {
+                    let (n, si, sj, _) = self.lin[p as usize];
+                    if first {
+                        s += n * (delta[p as usize] * si);
+                    } else {
+                        s -= n * (delta[p as usize] * sj);
+                    }
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// `out = G delta`: the change of every gap for separations `delta`; returns the moves.
+    pub(crate) fn apply(&self, delta: &[f64], out: &mut Vec<f64>) -> Vec<V> {
+        let dx = self.moves(delta);
+        out.clear();
+        out.par_extend(
+            self.pairs
+                .par_iter()
+                .zip(self.lin.par_iter())
+                .with_min_len(MIN_PARALLEL_LEN)
+                .map(|(&[i, j], &(n, _, _, _))| (dx[i as usize] - dx[j as usize]).dot(n)),
+        );
+        dx
+    }
+
+    /// An upper estimate of the largest eigenvalue of `G`, by twelve power iterations.
+    pub(crate) fn largest_eigenvalue(&self) -> f64 {
+        let np = self.len();
+        let mut v: Vec<f64> = (0..np).map(|p| 1.0 + (p % 7) as f64 * 0.1).collect();
+        let mut w = Vec::with_capacity(np);
+        let mut lmax: f64 = 1.0;
+        for _ in 0..12 {
+            self.apply(&v, &mut w);
+            let norm = dot(&w, &w).sqrt();
+            let vn = dot(&v, &v).sqrt();
+            if norm.is_nan() || norm <= 0.0 || vn <= 0.0 {
+                break;
+            }
+            lmax = norm / vn;
+            v.iter_mut().zip(&w).for_each(|(a, b)| *a = b / norm);
+        }
+        1.1 * lmax.max(1.0)
+    }
+}
+
+/// `Σ a_k b_k`, summed in fixed chunks in a fixed order (deterministic under any thread count).
+#[must_use]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let chunk = |(a, b): (&[f64], &[f64])| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    if a.len() < MIN_PARALLEL_LEN {
+        return a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(chunk).sum();
+    }
+    let partial: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(chunk)
+        .collect();
+    partial.iter().sum()
+}
+
+/// What an inner solve of the linear problem did.
+pub(crate) struct LinearSolve {
+    pub iterations: u32,
+    /// Matrix-vector products, each a pass over the pairs (and the grains).
+    pub products: u64,
+    pub max_held_gap: f64,
+    pub converged: bool,
+}
+
+/// The convergence test on the linear gaps: largest overlap, largest gap of a pair holding a
+/// separation.
+fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
+    // Maxima do not depend on the order: one pass, split or not.
+    let fold = |(w, h): (f64, f64), (&m, &g): (&f64, &f64)| {
+        (f64::max(w, -g), if m > 0.0 { f64::max(h, g) } else { h })
+    };
+    if mu.len() < MIN_PARALLEL_LEN {
+        return mu.iter().zip(gap).fold((0.0, 0.0), fold);
+    }
+    mu.par_iter()
+        .zip(gap.par_iter())
+        .fold(|| (0.0, 0.0), fold)
+        .reduce(
+            || (0.0, 0.0),
+            |(w, h), (a, b)| (f64::max(w, a), f64::max(h, b)),
+        )
+}
+
+/// Nesterov-accelerated projected gradient on `J`, from `mu` (already applied: `applied`).
+pub(crate) fn solve_apgd<V: Vector>(
+    lin: &Linearised<'_, V>,
+    applied: &[f64],
+    mu: &mut Vec<f64>,
+    tolerance: f64,
+    budget: u32,
+) -> LinearSolve {
+    let np = lin.len();
+    let t = 1.0 / lin.largest_eigenvalue();
+    let mut products = 12;
+    let mut prev = mu.clone();
+    let mut y = mu.clone();
+    let mut c = Vec::with_capacity(np);
+    let mut theta_k = 1.0f64;
+    let mut iterations = 0;
+    loop {
+        let delta: Vec<f64> = y.iter().zip(applied).map(|(a, b)| a - b).collect();
+        lin.apply(&delta, &mut c);
+        c.iter_mut().enumerate().for_each(|(p, c)| *c += lin.gap(p));
+        products += 1;
+        let (worst, held) = test(&y, &c);
+        let converged = worst <= tolerance && held <= tolerance;
+        if converged || iterations >= budget {
+            mu.clone_from(&y);
+            return LinearSolve {
+                iterations,
+                products,
+                max_held_gap: held.max(0.0),
+                converged,
+            };
+        }
+        iterations += 1;
+        let next: Vec<f64> = y
+            .iter()
+            .zip(&c)
+            .map(|(&m, &g)| (m - t * g).max(0.0))
+            .collect();
+        // Gradient restart: drop the momentum when it points uphill.
+        let step: Vec<f64> = next.iter().zip(mu.iter()).map(|(a, b)| a - b).collect();
+        let uphill = dot(&c, &step);
+        let theta_next = (1.0 + (1.0 + 4.0 * theta_k * theta_k).sqrt()) / 2.0;
+        let beta = if uphill > 0.0 {
+            0.0
+        } else {
+            (theta_k - 1.0) / theta_next
+        };
+        theta_k = if uphill > 0.0 { 1.0 } else { theta_next };
+        prev.clone_from(mu);
+        *mu = next;
+        y = mu
+            .iter()
+            .zip(&prev)
+            .map(|(a, b)| a + beta * (a - b))
+            .collect();
+    }
+}
+
+/// Whether `Mprgp` can scale by the reduced masses: every one positive and finite.
+pub(crate) fn scalable(masses: &[f64]) -> bool {
+    masses.iter().all(|m| m.is_finite() && *m > 0.0)
+}
+
+/// The pairs grouped by their lighter grain (ties: the pair's first grain), for the block
+/// preconditioner: a light grain's contacts couple strongly through it, and one small dense solve
+/// per block takes that coupling (and so the mass ratio) out of the conditioning.
+struct Blocks {
+    /// Pair indices, block by block.
+    order: Vec<u32>,
+    /// `start[b]..start[b + 1]` indexes `order` for block `b`; empty blocks are dropped.
+    start: Vec<u32>,
+    /// The grain owning each block.
+    owner: Vec<u32>,
+}
+
+impl Blocks {
+    fn new(pairs: &[Pair], masses: &[f64]) -> Self {
+        let key = |&[i, j]: &Pair| {
+            if masses[j as usize] < masses[i as usize] {
+                j
+            } else {
+                i
+            }
+        };
+        let mut order: Vec<u32> = (0..pairs.len() as u32).collect();
+        order.sort_by_key(|&p| (key(&pairs[p as usize]), p));
+        let mut start = Vec::new();
+        let mut owner = Vec::new();
+        for (k, &p) in order.iter().enumerate() {
+            let g = key(&pairs[p as usize]);
+            if owner.last() != Some(&g) {
+                owner.push(g);
+                start.push(k as u32);
+            }
+        }
+        start.push(order.len() as u32);
+        Self {
+            order,
+            start,
+            owner,
+        }
+    }
+}
+
+/// The blocks of `K`, assembled once per linearisation.
+struct Factors {
+    /// Per block, `k × k` entries (row-major lower triangle), at `offset[b]`.
+    values: Vec<f64>,
+    offset: Vec<usize>,
+    /// Blocks that are not positive definite to round-off: their diagonal is used instead.
+    diagonal: Vec<bool>,
+}
+
+impl Factors {
+    fn new<V: Vector>(lin: &Linearised<'_, V>, masses: &[f64], blocks: &Blocks) -> Self {
+        let pairs = lin.pairs;
+        let mut offset = Vec::with_capacity(blocks.owner.len() + 1);
+        let mut total = 0;
+        for b in 0..blocks.owner.len() {
+            offset.push(total);
+            let k = (blocks.start[b + 1] - blocks.start[b]) as usize;
+            total += k * k;
+        }
+        offset.push(total);
+        let parts: Vec<(Vec<f64>, bool)> = (0..blocks.owner.len())
+            .into_par_iter()
+            .with_min_len(MIN_PARALLEL_LEN / 8)
+            .map(|b| {
+                let members = &blocks.order[blocks.start[b] as usize..blocks.start[b + 1] as usize];
+                let k = members.len();
+                let g = blocks.owner[b];
+                // K_pq = ±(n_p · n_q) / m_owner (two distinct pairs share at most one grain),
+                // plus 1 / m_other on the diagonal.
+                let side = |p: u32| -> (f64, usize) {
+                    let [i, j] = pairs[p as usize];
+                    if i == g {
+                        (1.0, j as usize)
+                    } else {
+                        (-1.0, i as usize)
+                    }
+                };
+                let inv_owner = 1.0 / masses[g as usize];
+                let mut a = vec![0.0; k * k];
+                for r in 0..k {
+                    let (sr, other) = side(members[r]);
+                    let nr = lin.lin[members[r] as usize].0;
+                    for c in 0..=r {
+                        let (sc, _) = side(members[c]);
+                        let nc = lin.lin[members[c] as usize].0;
+                        let mut v = sr * sc * nr.dot(nc) * inv_owner;
+                        if r == c {
+                            v += 1.0 / masses[other];
+                        }
+                        a[r * k + c] = v;
+                    }
+                }
+                let mut f = a.clone();
+                let ok = cholesky(&mut f, k);
+                (a, !ok)
+            })
+            .collect();
+        let mut values = Vec::with_capacity(total);
+        let mut diagonal = Vec::with_capacity(parts.len());
+        for (a, d) in parts {
+            values.extend(a);
+            diagonal.push(d);
+        }
+        Self {
+            values,
+            offset,
+            diagonal,
+        }
+    }
+}
+
+/// `z = P φ` on the free pairs (`free[p]`), zero elsewhere: per block, the free pairs' part of
+/// `K` solved by Cholesky (its diagonal alone if round-off makes it indefinite).
+fn precondition<V: Vector>(
+    lin: &Linearised<'_, V>,
+    masses: &[f64],
+    blocks: &Blocks,
+    factors: &Factors,
+    free: &[bool],
+    phi: &[f64],
+    z: &mut Vec<f64>,
+) {
+    let pairs = lin.pairs;
+    // z in block order, one slice per block.
+    let mut ordered = vec![0.0; phi.len()];
+    let mut slices = Vec::with_capacity(blocks.owner.len());
+    let mut rest = &mut ordered[..];
+    for b in 0..blocks.owner.len() {
+        let (head, tail) = rest.split_at_mut((blocks.start[b + 1] - blocks.start[b]) as usize);
+        slices.push(head);
+        rest = tail;
+    }
+    slices
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(MIN_PARALLEL_LEN / 8)
+        .for_each_init(
+            || (Vec::new(), Vec::new(), Vec::new()),
+            |(sub, x, kept): &mut (Vec<f64>, Vec<f64>, Vec<usize>), (b, out)| {
+                let members = &blocks.order[blocks.start[b] as usize..blocks.start[b + 1] as usize];
+                let k = members.len();
+                kept.clear();
+                kept.extend((0..k).filter(|&r| free[members[r] as usize]));
+                let f = kept.len();
+                if f == 0 {
+                    return;
+                }
+                let a = &factors.values[factors.offset[b]..factors.offset[b + 1]];
+                sub.clear();
+                sub.resize(f * f, 0.0);
+                for (r, &kr) in kept.iter().enumerate() {
+                    for (c, &kc) in kept.iter().enumerate().take(r + 1) {
+                        sub[r * f + c] = a[kr * k + kc];
+                    }
+                }
+                x.clear();
+                x.extend(kept.iter().map(|&r| phi[members[r] as usize]));
+                if !factors.diagonal[b] && cholesky(sub, f) {
+                    cholesky_solve(sub, f, x);
+                } else {
+                    for (x, &r) in x.iter_mut().zip(kept.iter()) {
+                        let [i, j] = pairs[members[r] as usize];
+                        *x /= 1.0 / masses[i as usize] + 1.0 / masses[j as usize];
+                    }
+                }
+                for (&r, &v) in kept.iter().zip(x.iter()) {
+                    out[r] = v;
+                }
+            },
+        );
+    z.clear();
+    z.resize(phi.len(), 0.0);
+    for (&p, v) in blocks.order.iter().zip(ordered) {
+        z[p as usize] = v;
+    }
+}
+
+/// Factorises in place the symmetric matrix whose lower triangle is in `a` (row-major, `k × k`)
+/// as `L Lᵀ`; `false` if a pivot is not positive.
+fn cholesky(a: &mut [f64], k: usize) -> bool {
+    for r in 0..k {
+        for c in 0..=r {
+            let mut v = a[r * k + c];
+            for t in 0..c {
+                v -= a[r * k + t] * a[c * k + t];
+            }
+            if r == c {
+                if v.is_nan() || v <= 0.0 {
+                    return false;
+                }
+                a[r * k + r] = v.sqrt();
+            } else {
+                a[r * k + c] = v / a[c * k + c];
+            }
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ x = b` in place for the factor of [`cholesky`].
+fn cholesky_solve(a: &[f64], k: usize, x: &mut [f64]) {
+    for r in 0..k {
+        let mut v = x[r];
+        for t in 0..r {
+            v -= a[r * k + t] * x[t];
+        }
+        x[r] = v / a[r * k + r];
+    }
+    for r in (0..k).rev() {
+        let mut v = x[r];
+        for t in r + 1..k {
+            v -= a[t * k + r] * x[t];
+        }
+        x[r] = v / a[r * k + r];
+    }
+}
+
+/// Dostál's MPRGP with preconditioning in the face, on `J(λ) = ½ λᵀ K λ + cᵀ λ`, `λ = μ / w`,
+/// from `mu` (already applied: `applied`). Needs [`scalable`] masses.
+pub(crate) fn solve_mprgp<V: Vector>(
+    lin: &Linearised<'_, V>,
+    masses: &[f64],
+    applied: &[f64],
+    mu: &mut Vec<f64>,
+    tolerance: f64,
+    budget: u32,
+) -> LinearSolve {
+    let np = lin.len();
+    // w_p = 1/m_i + 1/m_j: μ = w λ, and the diagonal of K.
+    let w: Vec<f64> = lin
+        .pairs
+        .par_iter()
+        .with_min_len(MIN_PARALLEL_LEN)
+        .map(|&[i, j]| 1.0 / masses[i as usize] + 1.0 / masses[j as usize])
+        .collect();
+    let blocks = Blocks::new(lin.pairs, masses);
+    let factors = Factors::new(lin, masses, &blocks);
+    let mut scratch = Vec::with_capacity(np);
+    // K v = G (w ∘ v).
+    let mut kmul = |v: &[f64], out: &mut Vec<f64>| {
+        scratch.clear();
+        scratch.extend(v.iter().zip(&w).map(|(v, w)| v * w));
+        lin.apply(&scratch, out);
+    };
+    let lambda_applied: Vec<f64> = applied.iter().zip(&w).map(|(a, w)| a / w).collect();
+    // The gradient is the linear gap.
+    let gradient = |l: &[f64], g: &mut Vec<f64>, kmul: &mut dyn FnMut(&[f64], &mut Vec<f64>)| {
+        let delta: Vec<f64> = l.iter().zip(&lambda_applied).map(|(l, a)| l - a).collect();
+        kmul(&delta, g);
+        g.iter_mut().enumerate().for_each(|(p, g)| *g += lin.gap(p));
+    };
+    // Expansion steps are projected gradient steps scaled by the diagonal: in μ, a step of
+    // `ᾱ · gap`, stable for ᾱ ≤ 2 / λ_max(G).
+    let alpha_bar = 1.0 / lin.largest_eigenvalue();
+    let mut products: u64 = 12;
+    let mut l: Vec<f64> = mu.iter().zip(&w).map(|(m, w)| m / w).collect();
+    // c0: the gradient at λ = 0, so that J(λ) = ½ λ·(g(λ) + c0).
+    let mut c0 = Vec::with_capacity(np);
+    gradient(&vec![0.0; np], &mut c0, &mut kmul);
+    let mut g = Vec::with_capacity(np);
+    gradient(&l, &mut g, &mut kmul);
+    products += 2;
+    let free_of = |l: &[f64]| -> Vec<bool> { l.iter().map(|&l| l > 0.0).collect() };
+    let masked = |free: &[bool], g: &[f64]| -> Vec<f64> {
+        g.iter()
+            .zip(free)
+            .map(|(&g, &f)| if f { g } else { 0.0 })
+            .collect()
+    };
+    let mut free = free_of(&l);
+    let mut z = Vec::with_capacity(np);
+    precondition(
+        lin,
+        masses,
+        &blocks,
+        &factors,
+        &free,
+        &masked(&free, &g),
+        &mut z,
+    );
+    let mut p = z.clone();
+    let mut kp = Vec::with_capacity(np);
+    let mut iterations = 0u32;
+    loop {
+        let mu_now: Vec<f64> = l.iter().zip(&w).map(|(l, w)| l * w).collect();
+        let (worst, held) = test(&mu_now, &g);
+        let converged = worst <= tolerance && held <= tolerance;
+        if converged || iterations >= budget {
+            *mu = mu_now;
+            return LinearSolve {
+                iterations,
+                products,
+                max_held_gap: held.max(0.0),
+                converged,
+            };
+        }
+        iterations += 1;
+        let phi = masked(&free, &g);
+        // Chopped gradient (bound pairs asking for a separation), scaled by the diagonal.
+        let beta: Vec<f64> = g
+            .iter()
+            .zip(&free)
+            .map(|(&g, &f)| if f { 0.0 } else { g.min(0.0) })
+            .collect();
+        // Reduced free gradient: a free pair's step is cut at its bound (in the scaled metric).
+        let phi_reduced: Vec<f64> = l
+            .iter()
+            .zip(&phi)
+            .zip(&w)
+            .map(|((&l, &f), &w)| {
+                if l > 0.0 {
+                    f.min(l * w / alpha_bar)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let weighted = |a: &[f64], b: &[f64]| -> f64 {
+            let ab: Vec<f64> = a.iter().zip(&w).map(|(a, w)| a / w).collect();
+            dot(&ab, b)
+        };
+        if weighted(&beta, &beta) <= weighted(&phi_reduced, &phi) {
+            kmul(&p, &mut kp);
+            products += 1;
+            let pkp = dot(&p, &kp);
+            if pkp.is_nan() || pkp <= 0.0 {
+                precondition(lin, masses, &blocks, &factors, &free, &phi, &mut z);
+                p.clone_from(&z);
+                if dot(&p, &p) == 0.0 {
+                    p = beta.iter().zip(&w).map(|(b, w)| b / w).collect();
+                }
+                continue;
+            }
+            let alpha_cg = dot(&g, &p) / pkp;
+            let alpha_f = l
+                .iter()
+                .zip(&p)
+                .filter(|(_, p)| **p > 0.0)
+                .map(|(l, p)| l / p)
+                .fold(f64::INFINITY, f64::min);
+            if alpha_cg <= alpha_f {
+                // Preconditioned conjugate gradient step in the face.
+                l.iter_mut()
+                    .zip(&p)
+                    .for_each(|(l, p)| *l = (*l - alpha_cg * p).max(0.0));
+                g.iter_mut().zip(&kp).for_each(|(g, k)| *g -= alpha_cg * k);
+                free = free_of(&l);
+                precondition(
+                    lin,
+                    masses,
+                    &blocks,
+                    &factors,
+                    &free,
+                    &masked(&free, &g),
+                    &mut z,
+                );
+                let gamma = dot(&z, &kp) / pkp;
+                p.iter_mut().zip(&z).for_each(|(p, z)| *p = z - gamma * *p);
+            } else {
+                // Past a bound: first try the projected CG step (many pairs change side at once,
+                // as the GPCG family does); keep it if it lowers J below the step to the bound.
+                let energy = |l: &[f64], g: &[f64]| -> f64 {
+                    let s: Vec<f64> = g.iter().zip(&c0).map(|(g, c)| g + c).collect();
+                    0.5 * dot(l, &s)
+                };
+                let bound: Vec<f64> = l
+                    .iter()
+                    .zip(&p)
+                    .map(|(l, p)| (l - alpha_f * p).max(0.0))
+                    .collect();
+                let g_bound: Vec<f64> = g.iter().zip(&kp).map(|(g, k)| g - alpha_f * k).collect();
+                let trial: Vec<f64> = l
+                    .iter()
+                    .zip(&p)
+                    .map(|(l, p)| (l - alpha_cg * p).max(0.0))
+                    .collect();
+                let mut g_trial = Vec::with_capacity(np);
+                gradient(&trial, &mut g_trial, &mut kmul);
+                products += 1;
+                if energy(&trial, &g_trial) < energy(&bound, &g_bound) {
+                    l = trial;
+                    g = g_trial;
+                } else {
+                    // Dostál's expansion: to the bound, then a scaled projected gradient step.
+                    l = bound;
+                    g = g_bound;
+                    let phi = masked(&free_of(&l), &g);
+                    l.iter_mut()
+                        .zip(&phi)
+                        .zip(&w)
+                        .for_each(|((l, f), w)| *l = (*l - alpha_bar * f / w).max(0.0));
+                    gradient(&l, &mut g, &mut kmul);
+                    products += 1;
+                }
+                free = free_of(&l);
+                precondition(
+                    lin,
+                    masses,
+                    &blocks,
+                    &factors,
+                    &free,
+                    &masked(&free, &g),
+                    &mut z,
+                );
+                p.clone_from(&z);
+            }
+        } else {
+            // Proportioning: release the bound pairs whose gradient asks for a separation.
+            let d: Vec<f64> = beta.iter().zip(&w).map(|(b, w)| b / w).collect();
+            kmul(&d, &mut kp);
+            products += 1;
+            let dkd = dot(&d, &kp);
+            let alpha = if dkd > 0.0 {
+                dot(&g, &d) / dkd
+            } else {
+                alpha_bar
+            };
+            l.iter_mut()
+                .zip(&d)
+                .for_each(|(l, d)| *l = (*l - alpha * d).max(0.0));
+            g.iter_mut().zip(&kp).for_each(|(g, k)| *g -= alpha * k);
+            free = free_of(&l);
+            precondition(
+                lin,
+                masses,
+                &blocks,
+                &factors,
+                &free,
+                &masked(&free, &g),
+                &mut z,
+            );
+            p.clone_from(&z);
+        }
+    }
+}
