@@ -380,3 +380,94 @@ fn plan_prints_stages_and_detection() {
     );
     assert!(text.contains("solver pgs"), "{text}");
 }
+
+#[test]
+fn every_shipped_scene_validates() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut files: Vec<String> = fs::read_dir(repo("scenarios"))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension().is_some_and(|x| x == "json")).then(|| p.display().to_string())
+        })
+        .collect();
+    files.sort();
+    assert!(files.iter().any(|f| f.ends_with("yeast_colony_2d.json")));
+    let mut args = vec!["validate"];
+    args.extend(files.iter().map(String::as_str));
+    let o = colony(tmp.path(), &args, None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn bench_writes_every_part_with_measured_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bench");
+    let o = colony(
+        tmp.path(),
+        &[
+            "bench",
+            "--sizes",
+            "100,400",
+            "--packing",
+            "300",
+            "--memory",
+            "2000",
+            "--colony",
+            repo("scenarios/colony_small_2d.json").to_str().unwrap(),
+            "--solvers",
+            "mprgp,gauss_seidel",
+            "--budget",
+            "30",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "memory.csv",
+        "scaling.csv",
+        "scaling.png",
+        "packing.csv",
+        "colony.csv",
+        "colony.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let data = |f: &str| -> Vec<Vec<String>> {
+        fs::read_to_string(out.join(f))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect()
+    };
+    let memory = data("memory.csv");
+    let bytes: f64 = memory[0][3].parse().unwrap();
+    assert!(bytes > 50.0 && bytes < 1e5, "bytes per grain {bytes}");
+    // Two sizes on one and two threads, every time positive.
+    let scaling = data("scaling.csv");
+    assert_eq!(scaling.len(), 4);
+    for row in &scaling {
+        for k in 3..6 {
+            assert!(row[k].parse::<f64>().unwrap() > 0.0, "{row:?}");
+        }
+    }
+    // The packing's reference is pgs itself: its cost ratio is 1 and its distance tiny.
+    let packing = data("packing.csv");
+    let pgs = packing.iter().find(|r| r[0] == "pgs").unwrap();
+    assert_eq!(pgs[5], "true");
+    assert!(
+        (pgs[7].parse::<f64>().unwrap() - 1.0).abs() < 1e-3,
+        "{pgs:?}"
+    );
+    assert!(pgs[8].parse::<f64>().unwrap() < 1e-2, "{pgs:?}");
+    // The colony grows to 64 grains with both solvers.
+    let colony_rows = data("colony.csv");
+    for solver in ["mprgp", "gauss_seidel"] {
+        let last = colony_rows.iter().rev().find(|r| r[0] == solver).unwrap();
+        assert_eq!(last[2], "64", "{solver}: {last:?}");
+    }
+}

@@ -153,3 +153,50 @@ fn a_bad_variation_is_bad_input() {
     );
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn a_solver_study_reports_the_distance_from_least_displacement_and_packing_fraction() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("solvers");
+    let o = colony(
+        tmp.path(),
+        &[
+            "study",
+            repo("scenarios/colony_small_2d.json").to_str().unwrap(),
+            "--vary",
+            "time.t_end=3.5",
+            "--vary",
+            "relaxation.solver=mprgp,gauss_seidel",
+            "--vary",
+            "relaxation.factor=1.9",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = fs::read_to_string(out.join("study.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (phi, far) = (col("packing_fraction"), col("least_displacement_distance"));
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[phi].parse().unwrap(), f[far].parse().unwrap())
+        })
+        .collect();
+    assert_eq!(rows.len(), 2);
+    let (mprgp, sor) = (rows[0], rows[1]);
+    for (phi, _) in &rows {
+        assert!(*phi > 0.3 && *phi < 1.0, "packing fraction {phi}");
+    }
+    // The audit's reference is mprgp from scratch: the scene's warm-started mprgp is within
+    // its tolerance (5e-7) of it...
+    assert!(mprgp.1 < 1e-5, "mprgp: {}", mprgp.1);
+    // ...push-only SOR at 1.9 overshoots, never takes it back, and leaves a looser colony.
+    assert!(sor.1 > 1e-3, "gauss_seidel: {}", sor.1);
+    assert!(sor.0 < mprgp.0, "packing fraction {} vs {}", sor.0, mprgp.0);
+    let md = fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("from least displacement"), "{md}");
+}

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bench;
 pub mod figures;
 pub mod inspect;
 pub mod output;
@@ -130,6 +131,38 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Scaling benchmarks: memory per grain, detection and sweeps against N on 1 and 2 threads,
+    /// the solvers on a dense random packing, a colony's growth (docs/performance.md).
+    Bench {
+        /// Grain counts of the scaling part (comma-separated; empty: skip).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "100,1000,10000,100000,1000000"
+        )]
+        sizes: Vec<usize>,
+        /// Discs of the dense-packing comparison (0: skip).
+        #[arg(long, default_value_t = 10_000)]
+        packing: usize,
+        /// Grains of the memory probe (0: skip).
+        #[arg(long, default_value_t = 1_000_000)]
+        memory: usize,
+        /// The scene grown step by step (`none`: skip).
+        #[arg(long, default_value = "scenarios/yeast_colony_2d.json")]
+        colony: PathBuf,
+        /// The solvers the growth part compares.
+        #[arg(long, value_delimiter = ',', default_value = "apgd,mprgp,pgs")]
+        solvers: Vec<String>,
+        /// Wall-time budget of each growth run, seconds.
+        #[arg(long, default_value_t = 120.0)]
+        budget: f64,
+        /// Output directory.
+        #[arg(long, default_value = "docs/bench")]
+        out: PathBuf,
+        /// Internal: measure the peak memory of N grains and print it (used by the memory part).
+        #[arg(long, hide = true)]
+        memory_probe: Option<usize>,
+    },
     /// Regenerate the seed paper's Figs. 1, 3, 4 and the convergence study from our runs.
     Figures {
         /// Directory holding the paper scenarios.
@@ -238,5 +271,38 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             Ok(())
         }
         Command::Figures { scenarios, out } => figures::write_all(scenarios, out),
+        Command::Bench {
+            sizes,
+            packing,
+            memory,
+            colony,
+            solvers,
+            budget,
+            out,
+            memory_probe,
+        } => {
+            if let Some(n) = memory_probe {
+                return bench::memory_probe(*n);
+            }
+            let solvers = solvers
+                .iter()
+                .map(|s| {
+                    serde_json::from_value(serde_json::Value::String(s.clone()))
+                        .map_err(|_| CliError::Input(format!("--solvers: unknown solver {s:?}")))
+                })
+                .collect::<Result<Vec<colony_scenario::Solver>, _>>()?;
+            let args = bench::BenchArgs {
+                sizes: sizes.iter().copied().filter(|&n| n > 0).collect(),
+                packing: *packing,
+                memory: *memory,
+                colony: (colony.as_os_str() != "none").then(|| colony.clone()),
+                solvers,
+                budget_s: *budget,
+                out: out.clone(),
+            };
+            bench::run(&args)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
     }
 }

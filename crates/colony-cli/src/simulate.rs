@@ -1,6 +1,7 @@
 //! In-memory runs, dimension-erased, for figures and studies: no file is written.
 
 use colony_ecs::{GrainState, SeriesRow, Simulation};
+use colony_kernel::geometry::packing_fraction;
 use colony_kernel::{DVec2, DVec3, Vector};
 use colony_scenario::Scenario;
 
@@ -49,6 +50,13 @@ pub struct Trace {
     pub failure: Option<String>,
     /// Sweeps over the whole run.
     pub total_iterations: u64,
+    /// With [`simulate_audited`]: the largest distance of a grain from the step's
+    /// least-displacement answer, over the steps.
+    pub least_displacement_distance: Option<f64>,
+    /// Wall time the audit took (0 without it).
+    pub audit_seconds: f64,
+    /// Packing fraction of the final grains ([`colony_kernel::geometry::packing_fraction`]).
+    pub packing_fraction: f64,
 }
 
 fn row<V: Vector>(r: &SeriesRow<V>) -> Row {
@@ -72,8 +80,11 @@ fn row<V: Vector>(r: &SeriesRow<V>) -> Row {
     }
 }
 
-fn simulate_in<V: Vector>(scenario: &Scenario) -> Result<Trace, CliError> {
+fn simulate_in<V: Vector>(scenario: &Scenario, audit: Option<f64>) -> Result<Trace, CliError> {
     let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.to_string()))?;
+    if let Some(tolerance) = audit {
+        sim.enable_relaxation_audit(tolerance);
+    }
     let mut rows: Vec<Row> = sim.drain_series().iter().map(row).collect();
     let mut failure = None;
     while !sim.is_finished() {
@@ -88,7 +99,12 @@ fn simulate_in<V: Vector>(scenario: &Scenario) -> Result<Trace, CliError> {
     } else {
         sim.grains()
     };
+    let x: Vec<V> = grains.iter().map(|g| g.position).collect();
+    let r: Vec<f64> = grains.iter().map(|g| g.radius).collect();
     Ok(Trace {
+        packing_fraction: packing_fraction(&x, &r),
+        least_displacement_distance: sim.relaxation_audit().map(|a| a.max_distance),
+        audit_seconds: sim.relaxation_audit().map_or(0.0, |a| a.seconds),
         rows,
         grains: grains
             .iter()
@@ -105,8 +121,20 @@ fn simulate_in<V: Vector>(scenario: &Scenario) -> Result<Trace, CliError> {
 /// [`CliError::Input`] if the scenario cannot be set up.
 pub fn simulate(scenario: &Scenario) -> Result<Trace, CliError> {
     match scenario.dimension {
-        2 => simulate_in::<DVec2>(scenario),
-        _ => simulate_in::<DVec3>(scenario),
+        2 => simulate_in::<DVec2>(scenario, None),
+        _ => simulate_in::<DVec3>(scenario, None),
+    }
+}
+
+/// As [`simulate`], with the [`colony_ecs::RelaxationAudit`] on: every step's relaxation is also
+/// done by `mprgp` from scratch to `tolerance`, and the trace reports the largest distance.
+///
+/// # Errors
+/// [`CliError::Input`] if the scenario cannot be set up.
+pub fn simulate_audited(scenario: &Scenario, tolerance: f64) -> Result<Trace, CliError> {
+    match scenario.dimension {
+        2 => simulate_in::<DVec2>(scenario, Some(tolerance)),
+        _ => simulate_in::<DVec3>(scenario, Some(tolerance)),
     }
 }
 

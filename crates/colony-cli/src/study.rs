@@ -133,14 +133,24 @@ pub struct StudyRow {
     pub relaxation_iterations: u64,
     /// `time.dt` of the run.
     pub dt: f64,
+    /// Packing fraction of the final grains (equivalent-ball definition).
+    pub packing_fraction: f64,
+    /// When relaxation fields are varied: the largest distance of a grain from the step's
+    /// least-displacement answer over the run (NaN otherwise).
+    pub least_displacement_distance: f64,
 }
 
 fn final_positions(
     s: &Scenario,
+    audit: Option<f64>,
 ) -> Result<(BTreeMap<u64, Vec<f64>>, crate::simulate::Trace, f64), CliError> {
     let start = Instant::now();
-    let trace = simulate(s)?;
-    let wall = start.elapsed().as_secs_f64();
+    let trace = match audit {
+        Some(tolerance) => crate::simulate::simulate_audited(s, tolerance)?,
+        None => simulate(s)?,
+    };
+    // The audit's own relaxations are not the run's cost.
+    let wall = start.elapsed().as_secs_f64() - trace.audit_seconds;
     if let Some(f) = &trace.failure {
         return Err(CliError::Physical(format!("{}: {f}", s.name())));
     }
@@ -217,7 +227,13 @@ pub fn study(
         );
         let s = Scenario::from_json(&doc.to_string(), &label)
             .map_err(|e| CliError::Input(e.to_string()))?;
-        let (positions, trace, wall) = final_positions(&s)?;
+        // Varying the relaxation: audit every step against the least-displacement answer.
+        let audit = vary
+            .iter()
+            .any(|v| v.path.starts_with("relaxation."))
+            .then(|| s.relaxation.as_ref().map(|r| r.tolerance * 1e-3))
+            .flatten();
+        let (positions, trace, wall) = final_positions(&s, audit)?;
         let (error, reference) = match s.two_grain_case() {
             Some(case) => {
                 let (m, b) = case.positions_at(s.time.t_end);
@@ -228,7 +244,7 @@ pub fn study(
             None => {
                 let mut fine = s.clone();
                 fine.time.dt /= 4.0;
-                let (reference, _, _) = final_positions(&fine)?;
+                let (reference, _, _) = final_positions(&fine, None)?;
                 let e = positions
                     .iter()
                     .filter_map(|(id, x)| reference.get(id).map(|y| distance(x, y)))
@@ -247,6 +263,8 @@ pub fn study(
             momentum: last.momentum.iter().map(|p| p * p).sum::<f64>().sqrt(),
             relaxation_iterations: trace.total_iterations,
             dt: s.time.dt,
+            packing_fraction: trace.packing_fraction,
+            least_displacement_distance: trace.least_displacement_distance.unwrap_or(f64::NAN),
         });
         bar.inc(1);
     }
@@ -255,7 +273,7 @@ pub fn study(
     write_outputs(out, &paths, &rows)
 }
 
-const FIXED: [&str; 8] = [
+const FIXED: [&str; 10] = [
     "steps",
     "wall_time_s",
     "error",
@@ -264,6 +282,8 @@ const FIXED: [&str; 8] = [
     "momentum",
     "relaxation_iterations",
     "dt",
+    "packing_fraction",
+    "least_displacement_distance",
 ];
 
 fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), CliError> {
@@ -273,7 +293,7 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
         let quoted: Vec<String> = r.values.iter().map(|v| v.replace(',', ";")).collect();
         writeln!(
             csv,
-            "{},{},{},{:e},{},{:e},{:e},{},{}",
+            "{},{},{},{:e},{},{:e},{:e},{},{},{},{:e}",
             quoted.join(","),
             r.steps,
             r.wall_time_s,
@@ -282,7 +302,9 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
             r.max_overlap,
             r.momentum,
             r.relaxation_iterations,
-            r.dt
+            r.dt,
+            r.packing_fraction,
+            r.least_displacement_distance
         )
         .expect("write to String");
     }
@@ -310,21 +332,23 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
     let mut md = String::from("# Study\n\n");
     writeln!(
         md,
-        "| {} | steps | wall time (s) | error | reference | sweeps |",
+        "| {} | steps | wall time (s) | error | reference | sweeps | packing fraction | from least displacement |",
         paths.join(" | ")
     )
     .expect("write");
-    writeln!(md, "|{}", "---|".repeat(paths.len() + 5)).expect("write");
+    writeln!(md, "|{}", "---|".repeat(paths.len() + 7)).expect("write");
     for r in rows {
         writeln!(
             md,
-            "| {} | {} | {:.4} | {:.3e} | {} | {} |",
+            "| {} | {} | {:.4} | {:.3e} | {} | {} | {:.4} | {:.3e} |",
             r.values.join(" | "),
             r.steps,
             r.wall_time_s,
             r.error,
             r.reference,
-            r.relaxation_iterations
+            r.relaxation_iterations,
+            r.packing_fraction,
+            r.least_displacement_distance
         )
         .expect("write");
     }
@@ -425,6 +449,8 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
                 momentum: num(5),
                 relaxation_iterations: num(6) as u64,
                 dt: num(7),
+                packing_fraction: num(8),
+                least_displacement_distance: num(9),
             });
         }
         header = Some(h);

@@ -236,6 +236,23 @@ impl<V: Vector> Default for KernelBuffers<V> {
     }
 }
 
+/// Optional audit of the relaxation (studies insert it): every step, the start state is also
+/// relaxed by `Mprgp` from scratch to `tolerance`, and the largest mass-weighted RMS distance
+/// `√(Σ m |x − x*|² / Σ m)` of the step's answer from that least-displacement answer is kept.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct RelaxationAudit {
+    /// Tolerance of the reference relaxation (a length).
+    pub tolerance: f64,
+    /// Largest mass-weighted RMS distance from the reference answer, over the steps so far.
+    pub max_distance: f64,
+    /// Steps audited.
+    pub steps: u64,
+    /// Steps whose reference did not converge (their distance is still counted).
+    pub unconverged: u64,
+    /// Wall time spent on the audit, to leave out of a run's timing.
+    pub seconds: f64,
+}
+
 /// What this step's relaxation did.
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct RelaxationStats {

@@ -490,6 +490,20 @@ impl<V: Vector> Simulation<V> {
         *self.world.resource::<StepStats<V>>()
     }
 
+    /// Turns on the [`RelaxationAudit`] of every later step, with a reference tolerance.
+    pub fn enable_relaxation_audit(&mut self, tolerance: f64) {
+        self.world.insert_resource(RelaxationAudit {
+            tolerance,
+            ..RelaxationAudit::default()
+        });
+    }
+
+    /// The audit so far, if enabled.
+    #[must_use]
+    pub fn relaxation_audit(&self) -> Option<RelaxationAudit> {
+        self.world.get_resource::<RelaxationAudit>().copied()
+    }
+
     /// The relaxation's statistics.
     #[must_use]
     pub fn relaxation_stats(&self) -> RelaxationStats {

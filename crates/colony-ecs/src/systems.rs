@@ -8,7 +8,7 @@ use colony_kernel::growth::GrowthLaw;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
 
-use colony_kernel::relaxation::RelaxParams;
+use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
 
 use crate::components::*;
 use crate::resources::*;
@@ -278,6 +278,7 @@ pub fn relax_overlaps<V: Vector>(
     mut build: ResMut<ContactBuild<V>>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<RelaxationStats>,
+    audit: Option<ResMut<RelaxationAudit>>,
     ids: Query<&GrainId>,
     mut grains: Query<
         (
@@ -301,6 +302,7 @@ pub fn relax_overlaps<V: Vector>(
     }
     b.displacements.clear();
     b.displacements.resize(b.positions.len(), V::ZERO);
+    let start = audit.is_some().then(|| b.positions.clone());
     let mut report = b.relaxer.relax(
         &mut b.positions,
         &mut b.displacements,
@@ -339,6 +341,33 @@ pub fn relax_overlaps<V: Vector>(
         if left == 0 {
             break;
         }
+    }
+    if let (Some(mut audit), Some(mut x)) = (audit, start) {
+        let clock = std::time::Instant::now();
+        let mut d = vec![V::ZERO; x.len()];
+        let reference = RelaxParams {
+            tolerance: audit.tolerance,
+            max_iterations: 10_000_000,
+            method: Method::Mprgp,
+            warm_start: 0.0,
+            ..params.0
+        };
+        let r = Relaxer::new().relax(&mut x, &mut d, &b.radii, &b.masses, &contacts.0, &reference);
+        // The problem's own metric: mass-weighted RMS distance. (A light newborn bud costs
+        // almost nothing to move, so answers within the tolerance can place it far apart; a
+        // max-norm would measure that degeneracy, not the solver.)
+        let (num, den) = x
+            .iter()
+            .zip(&b.positions)
+            .zip(&b.masses)
+            .fold((0.0, 0.0), |(n, d), ((a, c), m)| {
+                (n + m * (*a - *c).dot(*a - *c), d + m)
+            });
+        let far = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+        audit.max_distance = audit.max_distance.max(far);
+        audit.steps += 1;
+        audit.unconverged += u64::from(!r.converged);
+        audit.seconds += clock.elapsed().as_secs_f64();
     }
     stats.iterations = report.iterations;
     stats.total_iterations += u64::from(report.iterations);

@@ -457,3 +457,30 @@ mod grid_tests {
         assert_eq!(seen, pairs.len());
     }
 }
+
+/// Packing fraction against the equivalent ball: `Σ V_i / V(R)` with `R = √((d+2)/d) · R_g`, the
+/// radius of the uniform ball whose radius of gyration is the grains' volume-weighted `R_g`.
+/// Exact for a uniformly filled disc or ball; NaN for no grains or no volume.
+#[must_use]
+pub fn packing_fraction<V: Vector>(positions: &[V], radii: &[f64]) -> f64 {
+    let volumes: Vec<f64> = radii
+        .iter()
+        .map(|&r| crate::ball_mass::<V>(r, 1.0))
+        .collect();
+    let total: f64 = volumes.iter().sum();
+    if positions.is_empty() || total.is_nan() || total <= 0.0 {
+        return f64::NAN;
+    }
+    let mut c = V::ZERO;
+    for (x, v) in positions.iter().zip(&volumes) {
+        c += *x * (v / total);
+    }
+    let rg2: f64 = positions
+        .iter()
+        .zip(&volumes)
+        .map(|(x, v)| v * (*x - c).dot(*x - c))
+        .sum::<f64>()
+        / total;
+    let d = V::DIM as f64;
+    total / crate::ball_mass::<V>(((d + 2.0) / d * rg2).sqrt(), 1.0)
+}

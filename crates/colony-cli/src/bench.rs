@@ -1,0 +1,535 @@
+//! `colony bench`: the scaling benchmarks of `docs/performance.md`.
+//!
+//! Four parts, each written as a CSV (and a PNG where a curve says more) into the output
+//! directory:
+//! * `memory.csv` — peak resident memory per grain of a simulation of `--memory` grains through
+//!   two steps (a child process, so nothing else is resident);
+//! * `scaling.csv`, `scaling.png` — on dense random packings of each `--sizes` N: contact
+//!   detection (cell grid, incidence table, colouring) and one relaxation sweep (`jacobi`,
+//!   `pgs`), on 1 and 2 threads (rayon pools), median of repeats: seconds, grain updates per
+//!   second, speed-up;
+//! * `packing.csv` — one dense random packing of `--packing` discs relaxed to 1e-3 of the mean
+//!   radius by each solver: wall time, sweeps, cost `Σ m |Δx|²`, distance from the
+//!   least-displacement state (the `pgs` answer to 1e-6), packing fraction;
+//! * `colony.csv`, `colony.png` — the `--colony` scene grown step by step by each of
+//!   `--solvers`, each until the scene's end or `--budget` seconds: grains, relaxation iterations
+//!   and wall time of every step.
+//!
+//! Wall times are medians of a few repeats, measured with `Instant` on whatever the machine is
+//! doing: compare the rows of one run, not runs of different days.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use colony_ecs::Simulation;
+use colony_kernel::budding::uniform;
+use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap, packing_fraction};
+use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
+use colony_kernel::{DVec2, DVec3, Vector, ball_mass};
+use colony_scenario::{GrainSpec, Scenario, Solver};
+use plotters::prelude::RGBColor;
+
+use crate::CliError;
+use crate::output::write_atomic;
+use crate::plot::{self, Curve, Legend, Mark, PALETTE, Panel};
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct BenchArgs {
+    /// Grain counts of the scaling part.
+    pub sizes: Vec<usize>,
+    /// Discs of the dense-packing comparison (0: skip).
+    pub packing: usize,
+    /// Grains of the memory probe (0: skip).
+    pub memory: usize,
+    /// The scene of the growth part (none: skip).
+    pub colony: Option<PathBuf>,
+    /// The solvers the growth part compares.
+    pub solvers: Vec<Solver>,
+    /// Wall-time budget of each growth run, in seconds.
+    pub budget_s: f64,
+    /// Output directory.
+    pub out: PathBuf,
+}
+
+/// Target packing fraction of the random packings (heavily overlapping, as in the issue).
+const PHI: f64 = 0.9;
+
+/// `n` discs of radius `0.5 · (0.8 … 1.2)` at uniform random centres in a square whose side
+/// makes `Σ π r² / side² = PHI`. Counter-based randomness: the same `n` gives the same packing.
+#[must_use]
+pub fn dense_packing(n: usize, seed: u64) -> (Vec<DVec2>, Vec<f64>) {
+    let radii: Vec<f64> = (0..n as u64)
+        .map(|k| 0.5 * (0.8 + 0.4 * uniform(seed, k, 0, 2)))
+        .collect();
+    let area: f64 = radii.iter().map(|r| std::f64::consts::PI * r * r).sum();
+    let side = (area / PHI).sqrt();
+    let x = (0..n as u64)
+        .map(|k| DVec2::new(side * uniform(seed, k, 0, 0), side * uniform(seed, k, 0, 1)))
+        .collect();
+    (x, radii)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool, CliError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| CliError::Io(format!("thread pool: {e}")))
+}
+
+/// Runs every part into `args.out`.
+///
+/// # Errors
+/// [`CliError::Io`] if an output cannot be written, [`CliError::Input`] for a bad scene.
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| CliError::Io(format!("{}: {e}", args.out.display())))?;
+    if args.memory > 0 {
+        memory(args.memory, &args.out)?;
+    }
+    if !args.sizes.is_empty() {
+        scaling(&args.sizes, &args.out)?;
+    }
+    if args.packing > 0 {
+        packing(args.packing, &args.out)?;
+    }
+    if let Some(scene) = &args.colony {
+        colony(scene, &args.solvers, args.budget_s, &args.out)?;
+    }
+    Ok(())
+}
+
+/// `colony bench --memory-probe N` in a child: prints the resident kilobytes before set-up and
+/// the peak while a simulation of `n` grains on a loose hexagonal lattice (contact detection and
+/// relaxation scheduled) takes two steps.
+///
+/// # Errors
+/// [`CliError::Input`] if the simulation cannot be set up.
+pub fn memory_probe(n: usize) -> Result<(), CliError> {
+    let before = resident_kib();
+    let side = (n as f64).sqrt().ceil() as usize;
+    let grains: Vec<GrainSpec> = (0..n)
+        .map(|k| {
+            let (row, col) = (k / side, k % side);
+            let shift = if row % 2 == 0 { 0.0 } else { 0.55 };
+            GrainSpec {
+                id: None,
+                position: vec![1.1 * col as f64 + shift, 0.95 * row as f64],
+                velocity: None,
+                radius: 0.5,
+                mass: None,
+                growth: None,
+                parent: None,
+                generation: 0,
+                birth_time: None,
+                bud_state: None,
+            }
+        })
+        .collect();
+    let mut scenario = Scenario::from_json(
+        r#"{"dimension": 2, "time": {"dt": 0.01, "t_end": 0.02},
+            "grains": [{"position": [0, 0], "radius": 0.5}],
+            "relaxation": {"solver": "pgs", "tolerance": 1e-6}}"#,
+        "memory-probe",
+    )
+    .map_err(|e| CliError::Input(e.to_string()))?;
+    scenario.grains = grains;
+    let mut sim = Simulation::<DVec2>::new(&scenario).map_err(|e| CliError::Input(e.0))?;
+    drop(scenario);
+    // Reset the peak to the current resident size: the setup's transient copies do not count.
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    while !sim.is_finished() {
+        sim.step()
+            .map_err(|e| CliError::Physical(format!("memory probe: {e}")))?;
+    }
+    println!("{before} {}", peak_kib());
+    Ok(())
+}
+
+/// `VmRSS` of this process, in KiB (0 where `/proc` is missing).
+fn resident_kib() -> u64 {
+    status_kib("VmRSS:")
+}
+
+/// `VmHWM` of this process, in KiB (0 where `/proc` is missing).
+fn peak_kib() -> u64 {
+    status_kib("VmHWM:")
+}
+
+fn status_kib(key: &str) -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(key))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+fn memory(n: usize, out: &Path) -> Result<(), CliError> {
+    let exe = std::env::current_exe().map_err(|e| CliError::Io(e.to_string()))?;
+    let output = Command::new(exe)
+        .args(["bench", "--memory-probe", &n.to_string()])
+        .output()
+        .map_err(|e| CliError::Io(format!("memory probe: {e}")))?;
+    let text = String::from_utf8_lossy(&output.stdout);
+    let mut it = text
+        .split_whitespace()
+        .map(|v| v.parse::<u64>().unwrap_or(0));
+    let (before, peak) = (it.next().unwrap_or(0), it.next().unwrap_or(0));
+    if !output.status.success() || peak == 0 {
+        return Err(CliError::Io(format!(
+            "memory probe failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        )));
+    }
+    let per_grain = (peak - before) as f64 * 1024.0 / n as f64;
+    eprintln!("memory: {n} grains, peak {peak} KiB, {per_grain:.0} bytes per grain");
+    let csv = format!(
+        "grains,baseline_kib,peak_kib,bytes_per_grain\n{n},{before},{peak},{per_grain:.1}\n"
+    );
+    write_atomic(&out.join("memory.csv"), csv.as_bytes())
+}
+
+struct ScalingRow {
+    grains: usize,
+    pairs: usize,
+    threads: usize,
+    detect_s: f64,
+    jacobi_s: f64,
+    pgs_s: f64,
+}
+
+fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
+    let mut rows = Vec::new();
+    for &n in sizes {
+        let (x, r) = dense_packing(n, 1);
+        let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+        let repeats = (2_000_000 / n.max(1)).clamp(3, 21);
+        for threads in [1, 2] {
+            let row = pool(threads)?.install(|| {
+                let mut detect = Vec::new();
+                let mut contacts = ContactList::new(0, Vec::new());
+                for _ in 0..repeats {
+                    let t = Instant::now();
+                    contacts = ContactList::new(n, grid_pairs(&x, &r, 0.0));
+                    detect.push(t.elapsed().as_secs_f64());
+                }
+                // One relaxer for all repeats: its buffers are allocated (and their pages
+                // touched) by a first, untimed call, as in a run.
+                let sweep = |method: Method| {
+                    let mut relaxer = Relaxer::new();
+                    let params = RelaxParams {
+                        method,
+                        warm_start: 0.0,
+                        ..RelaxParams::jacobi(0.0, 1, 0.5)
+                    };
+                    let mut times = Vec::new();
+                    for k in 0..=repeats {
+                        let mut y = x.clone();
+                        let mut d = vec![DVec2::ZERO; n];
+                        let t = Instant::now();
+                        relaxer.relax(&mut y, &mut d, &r, &m, &contacts, &params);
+                        if k > 0 {
+                            times.push(t.elapsed().as_secs_f64());
+                        }
+                    }
+                    median(times)
+                };
+                ScalingRow {
+                    grains: n,
+                    pairs: contacts.pairs.len(),
+                    threads,
+                    detect_s: median(detect),
+                    jacobi_s: sweep(Method::Jacobi),
+                    pgs_s: sweep(Method::Pgs),
+                }
+            });
+            eprintln!(
+                "scaling: N {n}, {threads} thread(s): detect {:.3e} s, jacobi sweep {:.3e} s, pgs sweep {:.3e} s",
+                row.detect_s, row.jacobi_s, row.pgs_s
+            );
+            rows.push(row);
+        }
+    }
+    let mut csv = String::from(
+        "grains,pairs,threads,detect_s,jacobi_sweep_s,pgs_sweep_s,jacobi_grain_updates_per_s,pgs_grain_updates_per_s,speedup_detect,speedup_jacobi,speedup_pgs\n",
+    );
+    for row in &rows {
+        let one = rows
+            .iter()
+            .find(|o| o.grains == row.grains && o.threads == 1)
+            .unwrap_or(row);
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.4e},{:.4e},{:.4e},{:.4e},{:.4e},{:.3},{:.3},{:.3}",
+            row.grains,
+            row.pairs,
+            row.threads,
+            row.detect_s,
+            row.jacobi_s,
+            row.pgs_s,
+            row.grains as f64 / row.jacobi_s,
+            row.grains as f64 / row.pgs_s,
+            one.detect_s / row.detect_s,
+            one.jacobi_s / row.jacobi_s,
+            one.pgs_s / row.pgs_s,
+        );
+    }
+    write_atomic(&out.join("scaling.csv"), csv.as_bytes())?;
+    let curve = |label: &str, threads: usize, f: fn(&ScalingRow) -> f64, color: RGBColor| {
+        Curve::new(
+            format!("{label}, {threads} thread(s)"),
+            rows.iter()
+                .filter(|r| r.threads == threads)
+                .map(|r| (r.grains as f64, f(r)))
+                .collect(),
+            color,
+            if threads == 1 {
+                Mark::Circles
+            } else {
+                Mark::Squares
+            },
+        )
+    };
+    let time = Panel {
+        title: "dense random packings: time per operation".into(),
+        x_label: "grains N".into(),
+        y_label: "seconds (median)".into(),
+        curves: vec![
+            curve("contact detection", 1, |r| r.detect_s, PALETTE[0]),
+            curve("contact detection", 2, |r| r.detect_s, PALETTE[0]),
+            curve("jacobi sweep", 1, |r| r.jacobi_s, PALETTE[1]),
+            curve("jacobi sweep", 2, |r| r.jacobi_s, PALETTE[1]),
+            curve("pgs sweep", 1, |r| r.pgs_s, PALETTE[2]),
+            curve("pgs sweep", 2, |r| r.pgs_s, PALETTE[2]),
+        ],
+        log_x: true,
+        log_y: true,
+        legend: Legend::UpperLeft,
+    };
+    let rate = Panel {
+        title: "grain updates per second (one sweep)".into(),
+        x_label: "grains N".into(),
+        y_label: "grain updates / s".into(),
+        curves: vec![
+            curve("jacobi", 1, |r| r.grains as f64 / r.jacobi_s, PALETTE[1]),
+            curve("jacobi", 2, |r| r.grains as f64 / r.jacobi_s, PALETTE[1]),
+            curve("pgs", 1, |r| r.grains as f64 / r.pgs_s, PALETTE[2]),
+            curve("pgs", 2, |r| r.grains as f64 / r.pgs_s, PALETTE[2]),
+        ],
+        log_x: true,
+        log_y: true,
+        legend: Legend::LowerLeft,
+    };
+    plot::save_panels(&out.join("scaling.png"), (1400, 600), (1, 2), &[time, rate])
+        .map_err(|e| CliError::Io(format!("scaling.png: {e}")))
+}
+
+fn packing(n: usize, out: &Path) -> Result<(), CliError> {
+    let (x0, r) = dense_packing(n, 2);
+    let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+    let contacts = ContactList::new(n, grid_pairs(&x0, &r, 0.5));
+    let mean_r = r.iter().sum::<f64>() / n as f64;
+    let solve = |method: Method, factor: f64, tolerance: f64, cap: u32| {
+        let mut x = x0.clone();
+        let mut d = vec![DVec2::ZERO; n];
+        let params = RelaxParams {
+            method,
+            warm_start: 0.0,
+            ..RelaxParams::jacobi(tolerance, cap, factor)
+        };
+        let t = Instant::now();
+        let report = Relaxer::new().relax(&mut x, &mut d, &r, &m, &contacts, &params);
+        (x, d, report, t.elapsed().as_secs_f64())
+    };
+    // The reference: `pgs` to 1e-6, the projections along the current normals. (Heavy overlaps
+    // are far from linear: `apgd` and `mprgp`, which solve the problem linearised at the start
+    // and re-linearise, land on a feasible state of several times the cost.)
+    let (x_ref, d_ref, rep_ref, _) = solve(Method::Pgs, 1.0, 1e-6 * mean_r, 2_000_000);
+    let cost = |d: &[DVec2]| -> f64 { d.iter().zip(&m).map(|(d, m)| m * d.length_squared()).sum() };
+    let cost_ref = cost(&d_ref);
+    let mut csv = format!(
+        "# {n} discs, packing fraction {PHI} before, tolerance 1e-3 of the mean radius {mean_r:.4}; \
+         reference: pgs to 1e-6 (converged: {}), cost {cost_ref:.6e}\n\
+         solver,factor,wall_s,sweeps,pair_visits,converged,max_overlap_over_r,cost_over_reference,rms_distance_from_reference_over_r,packing_fraction\n",
+        rep_ref.converged
+    );
+    for (name, method, factor) in [
+        ("jacobi", Method::Jacobi, 0.5),
+        ("jacobi_averaged", Method::JacobiAveraged, 1.0),
+        ("gauss_seidel", Method::GaussSeidel, 1.0),
+        ("pgs", Method::Pgs, 1.0),
+        ("apgd", Method::Apgd, 1.0),
+        ("mprgp", Method::Mprgp, 1.0),
+    ] {
+        let (x, d, report, wall) = solve(method, factor, 1e-3 * mean_r, 100_000);
+        let (worst, _) = max_overlap(&x, &r, &contacts.pairs);
+        // Mass-weighted RMS distance, the problem's own metric.
+        let (num, den) = x
+            .iter()
+            .zip(&x_ref)
+            .zip(&m)
+            .fold((0.0, 0.0), |(a, b), ((x, y), m)| {
+                (a + m * (*x - *y).length_squared(), b + m)
+            });
+        let distance = (num / den).sqrt();
+        eprintln!(
+            "packing: {name} {wall:.3} s, {} sweeps, converged {}",
+            report.iterations, report.converged
+        );
+        let _ = writeln!(
+            csv,
+            "{name},{factor},{wall:.4},{},{},{},{:.3e},{:.6},{:.4e},{:.4}",
+            report.iterations,
+            report.pair_visits,
+            report.converged,
+            worst / mean_r,
+            cost(&d) / cost_ref,
+            distance / mean_r,
+            packing_fraction(&x, &r),
+        );
+    }
+    write_atomic(&out.join("packing.csv"), csv.as_bytes())
+}
+
+fn colony(scene: &Path, solvers: &[Solver], budget_s: f64, out: &Path) -> Result<(), CliError> {
+    let base = Scenario::load(scene).map_err(|e| CliError::Input(e.to_string()))?;
+    let mut csv = format!(
+        "# {} grown by each solver, each stopped after {budget_s} s of wall time\n\
+         solver,step,grains,iterations,step_wall_s,total_wall_s\n",
+        scene.display()
+    );
+    let mut iteration_curves = Vec::new();
+    let mut wall_curves = Vec::new();
+    for (k, &solver) in solvers.iter().enumerate() {
+        let mut scenario = base.clone();
+        if let Some(r) = scenario.relaxation.as_mut() {
+            r.solver = solver;
+        }
+        let name = serde_json::to_value(solver)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default();
+        let (rows, outcome) = match scenario.dimension {
+            2 => grow::<DVec2>(&scenario, budget_s)?,
+            _ => grow::<DVec3>(&scenario, budget_s)?,
+        };
+        let _ = writeln!(csv, "# {name}: {outcome}");
+        let mut total = 0.0;
+        let mut points_it = Vec::new();
+        let mut points_wall = Vec::new();
+        for (step, (grains, iterations, wall)) in rows.iter().enumerate() {
+            total += wall;
+            let _ = writeln!(
+                csv,
+                "{name},{},{grains},{iterations},{wall:.5},{total:.4}",
+                step + 1
+            );
+            points_it.push((*grains as f64, f64::from((*iterations).max(1))));
+            points_wall.push((*grains as f64, total));
+        }
+        let grains = rows.last().map_or(0, |r| r.0);
+        eprintln!(
+            "colony: {name}: {} steps, {grains} grains, {total:.2} s, {outcome}",
+            rows.len()
+        );
+        let color = PALETTE[k % PALETTE.len()];
+        iteration_curves.push(Curve::new(name.clone(), points_it, color, Mark::Circles));
+        wall_curves.push(Curve::new(name, points_wall, color, Mark::Line));
+    }
+    write_atomic(&out.join("colony.csv"), csv.as_bytes())?;
+    let name = base.name();
+    let panels = [
+        Panel {
+            title: format!("{name}: relaxation iterations per step"),
+            x_label: "grains".into(),
+            y_label: "iterations (at least 1)".into(),
+            curves: iteration_curves,
+            log_x: true,
+            log_y: true,
+            legend: Legend::UpperLeft,
+        },
+        Panel {
+            title: format!("{name}: wall time to grow"),
+            x_label: "grains".into(),
+            y_label: "seconds since the start".into(),
+            curves: wall_curves,
+            log_x: true,
+            log_y: true,
+            legend: Legend::UpperLeft,
+        },
+    ];
+    plot::save_panels(&out.join("colony.png"), (1400, 600), (1, 2), &panels)
+        .map_err(|e| CliError::Io(format!("colony.png: {e}")))
+}
+
+/// Per step: grains, iterations, wall seconds.
+type GrowthRow = (usize, u32, f64);
+
+/// Steps the scene until its end, a failure or `budget_s` of wall time; the rows and how the
+/// run ended.
+fn grow<V: Vector>(
+    scenario: &Scenario,
+    budget_s: f64,
+) -> Result<(Vec<GrowthRow>, String), CliError> {
+    let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.0))?;
+    let mut rows = Vec::new();
+    let mut total = 0.0;
+    while !sim.is_finished() {
+        if total >= budget_s {
+            return Ok((rows, format!("stopped at the {budget_s} s budget")));
+        }
+        let t = Instant::now();
+        let result = sim.step();
+        let wall = t.elapsed().as_secs_f64();
+        total += wall;
+        if let Err(e) = result {
+            return Ok((rows, format!("failed: {e}")));
+        }
+        rows.push((sim.stats().grains, sim.relaxation_stats().iterations, wall));
+    }
+    Ok((rows, "completed".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packing_fraction_of_a_filled_disc_is_about_its_lattice_density() {
+        // Unit discs on a triangular lattice cut to a big circle: π / (2√3) ≈ 0.9069.
+        let mut x = Vec::new();
+        for row in -60i32..=60 {
+            for col in -60i32..=60 {
+                let p = DVec2::new(
+                    2.0 * f64::from(col) + f64::from(row.rem_euclid(2)),
+                    3f64.sqrt() * f64::from(row),
+                );
+                if p.length() < 100.0 {
+                    x.push(p);
+                }
+            }
+        }
+        let r = vec![1.0; x.len()];
+        let phi = packing_fraction(&x, &r);
+        assert!((phi - 0.9069).abs() < 0.01, "{phi}");
+    }
+
+    #[test]
+    fn dense_packing_has_the_target_fraction_and_is_reproducible() {
+        let (x, r) = dense_packing(1000, 3);
+        let (y, _) = dense_packing(1000, 3);
+        assert_eq!(x, y);
+        let area: f64 = r.iter().map(|r| std::f64::consts::PI * r * r).sum();
+        let side = x.iter().map(|p| p.x.max(p.y)).fold(0.0, f64::max);
+        assert!((area / (side * side) - PHI).abs() < 0.05);
+    }
+}
