@@ -117,6 +117,35 @@ impl<'a, V: Vector> Linearised<'a, V> {
         dx
     }
 
+    /// `out = c + G (y − applied)`: the linear gaps at separations `y`, without a separation
+    /// vector in between.
+    pub(crate) fn gaps_at(&self, y: &[f64], applied: &[f64], out: &mut [f64]) {
+        let dx: Vec<V> = (0..self.grains)
+            .into_par_iter()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .map(|k| {
+                let mut s = V::ZERO;
+                for &(p, first) in self.inc.of(k) {
+                    let p = p as usize;
+                    let (n, si, sj, _) = self.lin[p];
+                    let d = y[p] - applied[p];
+                    if first {
+                        s += n * (d * si);
+                    } else {
+                        s -= n * (d * sj);
+                    }
+                }
+                s
+            })
+            .collect();
+        out.par_iter_mut()
+            .zip(self.pairs.par_iter().zip(self.lin.par_iter()))
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|(o, (&[i, j], &(n, _, _, gap)))| {
+                *o = gap + (dx[i as usize] - dx[j as usize]).dot(n);
+            });
+    }
+
     /// An upper estimate of the largest eigenvalue of `G`, by twelve power iterations.
     pub(crate) fn largest_eigenvalue(&self) -> f64 {
         let np = self.len();
@@ -181,6 +210,10 @@ fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
 }
 
 /// Nesterov-accelerated projected gradient on `J`, from `mu` (already applied: `applied`).
+///
+/// One iteration is three passes over the pairs and one over the grains: the grains' moves for
+/// the extrapolated separations `y`, the gaps, then (fused) the convergence test, the projected
+/// step and the restart test, and the extrapolation.
 pub(crate) fn solve_apgd<V: Vector>(
     lin: &Linearised<'_, V>,
     applied: &[f64],
@@ -191,17 +224,31 @@ pub(crate) fn solve_apgd<V: Vector>(
     let np = lin.len();
     let t = 1.0 / lin.largest_eigenvalue();
     let mut products = 12;
-    let mut prev = mu.clone();
     let mut y = mu.clone();
-    let mut c = Vec::with_capacity(np);
+    let mut next = vec![0.0; np];
+    let mut c = vec![0.0; np];
     let mut theta_k = 1.0f64;
     let mut iterations = 0;
     loop {
-        let delta: Vec<f64> = y.iter().zip(applied).map(|(a, b)| a - b).collect();
-        lin.apply(&delta, &mut c);
-        c.iter_mut().enumerate().for_each(|(p, c)| *c += lin.gap(p));
+        lin.gaps_at(&y, applied, &mut c);
         products += 1;
-        let (worst, held) = test(&y, &c);
+        // Fused: test at y, projected step from y, and the restart test `c · (next − mu)`.
+        let parts: Vec<(f64, f64, f64)> = fused_chunks(np, |range| {
+            let (mut worst, mut held, mut uphill) = (0.0f64, 0.0f64, 0.0f64);
+            for p in range {
+                let (yp, cp) = (y[p], c[p]);
+                worst = worst.max(-cp);
+                if yp > 0.0 {
+                    held = held.max(cp);
+                }
+                let n = (yp - t * cp).max(0.0);
+                uphill += cp * (n - mu[p]);
+            }
+            (worst, held, uphill)
+        });
+        let (worst, held) = parts.iter().fold((0.0, 0.0), |(w, h), &(a, b, _)| {
+            (f64::max(w, a), f64::max(h, b))
+        });
         let converged = worst <= tolerance && held <= tolerance;
         if converged || iterations >= budget {
             mu.clone_from(&y);
@@ -213,14 +260,14 @@ pub(crate) fn solve_apgd<V: Vector>(
             };
         }
         iterations += 1;
-        let next: Vec<f64> = y
-            .iter()
-            .zip(&c)
-            .map(|(&m, &g)| (m - t * g).max(0.0))
-            .collect();
+        let uphill: f64 = parts.iter().map(|p| p.2).sum();
+        for_each_chunk(&mut next, |offset, out| {
+            for (k, o) in out.iter_mut().enumerate() {
+                let p = offset + k;
+                *o = (y[p] - t * c[p]).max(0.0);
+            }
+        });
         // Gradient restart: drop the momentum when it points uphill.
-        let step: Vec<f64> = next.iter().zip(mu.iter()).map(|(a, b)| a - b).collect();
-        let uphill = dot(&c, &step);
         let theta_next = (1.0 + (1.0 + 4.0 * theta_k * theta_k).sqrt()) / 2.0;
         let beta = if uphill > 0.0 {
             0.0
@@ -228,13 +275,39 @@ pub(crate) fn solve_apgd<V: Vector>(
             (theta_k - 1.0) / theta_next
         };
         theta_k = if uphill > 0.0 { 1.0 } else { theta_next };
-        prev.clone_from(mu);
-        *mu = next;
-        y = mu
-            .iter()
-            .zip(&prev)
-            .map(|(a, b)| a + beta * (a - b))
-            .collect();
+        let old = &*mu;
+        for_each_chunk(&mut y, |offset, out| {
+            for (k, o) in out.iter_mut().enumerate() {
+                let p = offset + k;
+                *o = next[p] + beta * (next[p] - old[p]);
+            }
+        });
+        std::mem::swap(mu, &mut next);
+    }
+}
+
+/// `f` over consecutive ranges of `CHUNK` indices of `0..n`, results in order (in parallel for
+/// long inputs; the same ranges either way, so order-dependent sums are deterministic).
+fn fused_chunks<T: Send>(n: usize, f: impl Fn(std::ops::Range<usize>) -> T + Sync) -> Vec<T> {
+    let ranges = n.div_ceil(CHUNK);
+    let range = |k: usize| k * CHUNK..((k + 1) * CHUNK).min(n);
+    if n < MIN_PARALLEL_LEN {
+        (0..ranges).map(|k| f(range(k))).collect()
+    } else {
+        (0..ranges).into_par_iter().map(|k| f(range(k))).collect()
+    }
+}
+
+/// `f(offset, chunk)` over `CHUNK`-long pieces of `out` (in parallel for long inputs).
+fn for_each_chunk(out: &mut [f64], f: impl Fn(usize, &mut [f64]) + Sync) {
+    if out.len() < MIN_PARALLEL_LEN {
+        for (k, c) in out.chunks_mut(CHUNK).enumerate() {
+            f(k * CHUNK, c);
+        }
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(k, c)| f(k * CHUNK, c));
     }
 }
 
