@@ -186,7 +186,15 @@ pub fn main() -> ExitCode {
         }
     };
     init_logging(cli.verbose, cli.quiet);
-    match execute(&cli.command) {
+    // Run on a worker of the pool: a parallel loop started from outside the pool hands its work
+    // to a worker and sleeps until it is done, which cost ~10 µs per loop — most of a colony
+    // run's time, with a pass over a few thousand pairs taking less (measured: 3x on one thread).
+    // The pool honours RAYON_NUM_THREADS.
+    let result = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool.install(|| execute(&cli.command)),
+        Err(_) => execute(&cli.command),
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
