@@ -586,7 +586,14 @@ pub(crate) fn solve_mprgp<V: Vector>(
             .map(|(&g, &f)| if f { g } else { 0.0 })
             .collect()
     };
-    let mut free = free_of(&l);
+    // The free pairs of `l`, and `z`: the preconditioned free gradient.
+    let face = |l: &[f64], g: &[f64], z: &mut Vec<f64>| -> Vec<bool> {
+        let free = free_of(l);
+        precondition(lin, masses, &blocks, &factors, &free, &masked(&free, g), z);
+        free
+    };
+    let mut z = Vec::with_capacity(np);
+    let mut free = face(&l, &g, &mut z);
     let mut z = Vec::with_capacity(np);
     precondition(
         lin,
@@ -663,16 +670,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
                     .zip(&p)
                     .for_each(|(l, p)| *l = (*l - alpha_cg * p).max(0.0));
                 g.iter_mut().zip(&kp).for_each(|(g, k)| *g -= alpha_cg * k);
-                free = free_of(&l);
-                precondition(
-                    lin,
-                    masses,
-                    &blocks,
-                    &factors,
-                    &free,
-                    &masked(&free, &g),
-                    &mut z,
-                );
+                free = face(&l, &g, &mut z);
                 let gamma = dot(&z, &kp) / pkp;
                 p.iter_mut().zip(&z).for_each(|(p, z)| *p = z - gamma * *p);
             } else {
@@ -711,16 +709,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
                     gradient(&l, &mut g, &mut kmul);
                     products += 1;
                 }
-                free = free_of(&l);
-                precondition(
-                    lin,
-                    masses,
-                    &blocks,
-                    &factors,
-                    &free,
-                    &masked(&free, &g),
-                    &mut z,
-                );
+                free = face(&l, &g, &mut z);
                 p.clone_from(&z);
             }
         } else {
@@ -738,16 +727,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
                 .zip(&d)
                 .for_each(|(l, d)| *l = (*l - alpha * d).max(0.0));
             g.iter_mut().zip(&kp).for_each(|(g, k)| *g -= alpha * k);
-            free = free_of(&l);
-            precondition(
-                lin,
-                masses,
-                &blocks,
-                &factors,
-                &free,
-                &masked(&free, &g),
-                &mut z,
-            );
+            free = face(&l, &g, &mut z);
             p.clone_from(&z);
         }
     }
