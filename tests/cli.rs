@@ -455,15 +455,18 @@ fn bench_writes_every_part_with_measured_numbers() {
             assert!(row[k].parse::<f64>().unwrap() > 0.0, "{row:?}");
         }
     }
-    // The packing's reference is pgs itself: its cost ratio is 1 and its distance tiny.
+    // Every solver reaches the tolerance on a fresh contact list; costs are against the lowest.
     let packing = data("packing.csv");
-    let pgs = packing.iter().find(|r| r[0] == "pgs").unwrap();
-    assert_eq!(pgs[5], "true");
-    assert!(
-        (pgs[7].parse::<f64>().unwrap() - 1.0).abs() < 1e-3,
-        "{pgs:?}"
-    );
-    assert!(pgs[8].parse::<f64>().unwrap() < 1e-2, "{pgs:?}");
+    assert_eq!(packing.len(), 6);
+    let mut lowest = f64::INFINITY;
+    for row in &packing {
+        assert_eq!(row[6], "true", "{row:?}");
+        assert!(row[7].parse::<f64>().unwrap() <= 1e-3, "{row:?}");
+        let ratio: f64 = row[8].parse().unwrap();
+        assert!(ratio >= 1.0, "{row:?}");
+        lowest = lowest.min(ratio);
+    }
+    assert_eq!(lowest, 1.0);
     // The colony grows to 64 grains with both solvers.
     let colony_rows = data("colony.csv");
     for solver in ["mprgp", "gauss_seidel"] {

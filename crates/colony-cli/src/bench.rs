@@ -9,8 +9,8 @@
 //!   `pgs`), on 1 and 2 threads (rayon pools), median of repeats: seconds, grain updates per
 //!   second, speed-up;
 //! * `packing.csv` — one dense random packing of `--packing` discs relaxed to 1e-3 of the mean
-//!   radius by each solver: wall time, sweeps, cost `Σ m |Δx|²`, distance from the
-//!   least-displacement state (the `pgs` answer to 1e-6), packing fraction;
+//!   radius by each solver (the candidate list rebuilt as in a run): wall time, sweeps, cost
+//!   `Σ m |Δx|²` against the lowest found, packing fraction;
 //! * `colony.csv`, `colony.png` — the `--colony` scene grown step by step by each of
 //!   `--solvers`, each until the scene's end or `--budget` seconds: grains, relaxation iterations
 //!   and wall time of every step.
@@ -70,6 +70,75 @@ pub fn dense_packing(n: usize, seed: u64) -> (Vec<DVec2>, Vec<f64>) {
         .map(|k| DVec2::new(side * uniform(seed, k, 0, 0), side * uniform(seed, k, 0, 1)))
         .collect();
     (x, radii)
+}
+
+/// What [`relax_packing`] did.
+#[derive(Clone, Debug)]
+pub struct PackingRelax {
+    /// Final positions.
+    pub positions: Vec<DVec2>,
+    /// Sweeps over all rebuilds.
+    pub sweeps: u64,
+    /// Pair visits over all rebuilds.
+    pub pair_visits: u64,
+    /// Contact-list builds.
+    pub builds: u32,
+    /// Whether the largest overlap, over a fresh list of every touching pair, is within the
+    /// tolerance.
+    pub converged: bool,
+    /// Wall time, list builds included.
+    pub wall_s: f64,
+}
+
+/// Relaxes `x0` from scratch as a run does: a cell-grid candidate list with a skin of half the
+/// largest radius, relaxed to `tolerance`; then a fresh list of the touching pairs checks the
+/// result, and while grains have met pairs the list did not hold, it is rebuilt and relaxed again
+/// (at most 50 builds; `cap` sweeps per relaxation).
+#[must_use]
+pub fn relax_packing(
+    x0: &[DVec2],
+    r: &[f64],
+    m: &[f64],
+    method: Method,
+    factor: f64,
+    tolerance: f64,
+    cap: u32,
+) -> PackingRelax {
+    let t = Instant::now();
+    let skin = 0.5 * r.iter().copied().fold(0.0, f64::max);
+    let mut x = x0.to_vec();
+    let mut d = vec![DVec2::ZERO; x.len()];
+    let (mut sweeps, mut visits, mut builds) = (0u64, 0u64, 0u32);
+    let mut converged = false;
+    let mut relaxer = Relaxer::new();
+    while builds < 50 {
+        let contacts = ContactList::new(x.len(), grid_pairs(&x, r, skin));
+        builds += 1;
+        let params = RelaxParams {
+            method,
+            warm_start: 0.0,
+            ..RelaxParams::jacobi(tolerance, cap, factor)
+        };
+        let report = relaxer.relax(&mut x, &mut d, r, m, &contacts, &params);
+        sweeps += u64::from(report.iterations);
+        visits += report.pair_visits;
+        let (worst, _) = max_overlap(&x, r, &grid_pairs(&x, r, 0.0));
+        if !report.converged {
+            break;
+        }
+        if worst <= tolerance {
+            converged = true;
+            break;
+        }
+    }
+    PackingRelax {
+        positions: x,
+        sweeps,
+        pair_visits: visits,
+        builds,
+        converged,
+        wall_s: t.elapsed().as_secs_f64(),
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -336,32 +405,18 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
 fn packing(n: usize, out: &Path) -> Result<(), CliError> {
     let (x0, r) = dense_packing(n, 2);
     let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
-    let contacts = ContactList::new(n, grid_pairs(&x0, &r, 0.5));
     let mean_r = r.iter().sum::<f64>() / n as f64;
-    let solve = |method: Method, factor: f64, tolerance: f64, cap: u32| {
-        let mut x = x0.clone();
-        let mut d = vec![DVec2::ZERO; n];
-        let params = RelaxParams {
-            method,
-            warm_start: 0.0,
-            ..RelaxParams::jacobi(tolerance, cap, factor)
-        };
-        let t = Instant::now();
-        let report = Relaxer::new().relax(&mut x, &mut d, &r, &m, &contacts, &params);
-        (x, d, report, t.elapsed().as_secs_f64())
+    let cost = |x: &[DVec2]| -> f64 {
+        x.iter()
+            .zip(&x0)
+            .zip(&m)
+            .map(|((a, b), m)| m * (*a - *b).length_squared())
+            .sum()
     };
-    // The reference: `pgs` to 1e-6, the projections along the current normals. (Heavy overlaps
-    // are far from linear: `apgd` and `mprgp`, which solve the problem linearised at the start
-    // and re-linearise, land on a feasible state of several times the cost.)
-    let (x_ref, d_ref, rep_ref, _) = solve(Method::Pgs, 1.0, 1e-6 * mean_r, 2_000_000);
-    let cost = |d: &[DVec2]| -> f64 { d.iter().zip(&m).map(|(d, m)| m * d.length_squared()).sum() };
-    let cost_ref = cost(&d_ref);
-    let mut csv = format!(
-        "# {n} discs, packing fraction {PHI} before, tolerance 1e-3 of the mean radius {mean_r:.4}; \
-         reference: pgs to 1e-6 (converged: {}), cost {cost_ref:.6e}\n\
-         solver,factor,wall_s,sweeps,pair_visits,converged,max_overlap_over_r,cost_over_reference,rms_distance_from_reference_over_r,packing_fraction\n",
-        rep_ref.converged
-    );
+    // Heavy overlaps make the problem far from convex (many non-overlapping states are local
+    // minima of the displacement), so there is no one reference state: each answer's cost is
+    // reported against the lowest found.
+    let mut rows = Vec::new();
     for (name, method, factor) in [
         ("jacobi", Method::Jacobi, 0.5),
         ("jacobi_averaged", Method::JacobiAveraged, 1.0),
@@ -370,31 +425,34 @@ fn packing(n: usize, out: &Path) -> Result<(), CliError> {
         ("apgd", Method::Apgd, 1.0),
         ("mprgp", Method::Mprgp, 1.0),
     ] {
-        let (x, d, report, wall) = solve(method, factor, 1e-3 * mean_r, 100_000);
-        let (worst, _) = max_overlap(&x, &r, &contacts.pairs);
-        // Mass-weighted RMS distance, the problem's own metric.
-        let (num, den) = x
-            .iter()
-            .zip(&x_ref)
-            .zip(&m)
-            .fold((0.0, 0.0), |(a, b), ((x, y), m)| {
-                (a + m * (*x - *y).length_squared(), b + m)
-            });
-        let distance = (num / den).sqrt();
+        let o = relax_packing(&x0, &r, &m, method, factor, 1e-3 * mean_r, 100_000);
+        let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
         eprintln!(
-            "packing: {name} {wall:.3} s, {} sweeps, converged {}",
-            report.iterations, report.converged
+            "packing: {name} {:.3} s, {} sweeps, {} list builds, converged {}",
+            o.wall_s, o.sweeps, o.builds, o.converged
         );
+        let c = cost(&o.positions);
+        let phi = packing_fraction(&o.positions, &r);
+        rows.push((name, factor, o, worst, c, phi));
+    }
+    let best = rows.iter().map(|r| r.4).fold(f64::INFINITY, f64::min);
+    let mut csv = format!(
+        "# {n} discs, packing fraction {PHI} before, tolerance 1e-3 of the mean radius {mean_r:.4}; \
+         cost = sum m |x - x0|^2, against the lowest found ({best:.6e})\n\
+         solver,factor,wall_s,sweeps,pair_visits,list_builds,converged,max_overlap_over_r,cost_over_lowest,packing_fraction\n"
+    );
+    for (name, factor, o, worst, c, phi) in &rows {
         let _ = writeln!(
             csv,
-            "{name},{factor},{wall:.4},{},{},{},{:.3e},{:.6},{:.4e},{:.4}",
-            report.iterations,
-            report.pair_visits,
-            report.converged,
+            "{name},{factor},{:.4},{},{},{},{},{:.3e},{:.6},{:.4}",
+            o.wall_s,
+            o.sweeps,
+            o.pair_visits,
+            o.builds,
+            o.converged,
             worst / mean_r,
-            cost(&d) / cost_ref,
-            distance / mean_r,
-            packing_fraction(&x, &r),
+            c / best,
+            phi,
         );
     }
     write_atomic(&out.join("packing.csv"), csv.as_bytes())

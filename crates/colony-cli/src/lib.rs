@@ -142,7 +142,7 @@ pub enum Command {
         )]
         sizes: Vec<usize>,
         /// Discs of the dense-packing comparison (0: skip).
-        #[arg(long, default_value_t = 10_000)]
+        #[arg(long, default_value_t = 3_000)]
         packing: usize,
         /// Grains of the memory probe (0: skip).
         #[arg(long, default_value_t = 1_000_000)]

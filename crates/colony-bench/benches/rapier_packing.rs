@@ -1,0 +1,169 @@
+//! Side by side, in one run: colony's solvers and rapier2d relaxing the same dense random packing
+//! of 10⁴ discs (packing fraction 0.9, heavy overlaps) to a largest overlap of 1e-3 of the mean
+//! radius; wall time, and what each leaves behind (largest overlap, displacement cost
+//! `Σ m |x − x₀|²` against the lowest found — heavy overlaps make the problem non-convex, with
+//! no single reference state — and packing fraction).
+//!
+//! `cargo bench -p colony-bench --bench rapier_packing` prints the table and writes
+//! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
+//! the disc count).
+//!
+//! rapier is a rigid-body engine: there is no "relax" call, so its world (no gravity, no
+//! friction, no restitution, no sleeping, linear damping 5 so the pushed-apart discs come to rest, 60 Hz
+//! steps, 4 solver iterations, its defaults otherwise) is stepped until our own measure of the
+//! largest overlap reaches the tolerance, or 20 000 steps; only its steps are timed, as only the
+//! relaxation is for ours (contacts are built beforehand). It computes in `f32`.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use colony_cli::bench::{dense_packing, relax_packing};
+use colony_kernel::geometry::{grid_pairs, max_overlap, packing_fraction};
+use colony_kernel::relaxation::Method;
+use colony_kernel::{DVec2, ball_mass};
+use rapier2d::prelude::*;
+
+struct Outcome {
+    name: String,
+    wall_s: f64,
+    work: String,
+    converged: bool,
+    positions: Vec<DVec2>,
+}
+
+fn main() {
+    let n: usize = std::env::var("COLONY_BENCH_GRAINS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000);
+    let out = std::env::var("COLONY_BENCH_OUT")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/bench").to_string());
+    let (x0, r) = dense_packing(n, 2);
+    let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+    let mean_r = r.iter().sum::<f64>() / n as f64;
+    let tolerance = 1e-3 * mean_r;
+
+    let mut outcomes = Vec::new();
+    for (name, method, factor) in [
+        ("colony jacobi 0.5", Method::Jacobi, 0.5),
+        ("colony gauss_seidel", Method::GaussSeidel, 1.0),
+        ("colony pgs", Method::Pgs, 1.0),
+        ("colony apgd", Method::Apgd, 1.0),
+    ] {
+        let o = relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000);
+        outcomes.push(Outcome {
+            name: name.into(),
+            wall_s: o.wall_s,
+            work: format!("{} sweeps", o.sweeps),
+            converged: o.converged,
+            positions: o.positions,
+        });
+    }
+    outcomes.push(rapier(&x0, &r, tolerance));
+
+    let cost = |x: &[DVec2]| -> f64 {
+        x.iter()
+            .zip(&x0)
+            .zip(&m)
+            .map(|((a, b), m)| m * (*a - *b).length_squared())
+            .sum()
+    };
+    let best = outcomes
+        .iter()
+        .map(|o| cost(&o.positions))
+        .fold(f64::INFINITY, f64::min);
+    let mut csv = format!(
+        "# {n} discs, packing fraction 0.9 before, tolerance 1e-3 of the mean radius {mean_r:.4}; \
+         cost = sum m |x - x0|^2 against the lowest found ({best:.6e})\n\
+         solver,wall_s,work,converged,max_overlap_over_r,cost_over_lowest,packing_fraction\n"
+    );
+    println!(
+        "{:<22} {:>8} {:>16} {:>9} {:>10} {:>8} {:>7}",
+        "solver", "wall s", "work", "converged", "overlap/R", "cost", "phi"
+    );
+    for o in &outcomes {
+        let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
+        let phi = packing_fraction(&o.positions, &r);
+        let ratio = cost(&o.positions) / best;
+        println!(
+            "{:<22} {:>8.3} {:>16} {:>9} {:>10.2e} {:>8.3} {:>7.4}",
+            o.name,
+            o.wall_s,
+            o.work,
+            o.converged,
+            worst / mean_r,
+            ratio,
+            phi
+        );
+        let _ = writeln!(
+            csv,
+            "{},{:.4},{},{},{:.3e},{:.6},{:.4}",
+            o.name,
+            o.wall_s,
+            o.work,
+            o.converged,
+            worst / mean_r,
+            ratio,
+            phi
+        );
+    }
+    std::fs::create_dir_all(&out).expect("output directory");
+    std::fs::write(format!("{out}/rapier.csv"), csv).expect("write rapier.csv");
+    println!("wrote {out}/rapier.csv");
+}
+
+fn rapier(x0: &[DVec2], r: &[f64], tolerance: f64) -> Outcome {
+    let mut world = PhysicsWorld {
+        gravity: Vector::ZERO,
+        ..PhysicsWorld::default()
+    };
+    let mut handles = Vec::with_capacity(x0.len());
+    for (x, &radius) in x0.iter().zip(r) {
+        let (h, _) = world.insert(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(x.x as f32, x.y as f32))
+                .linear_damping(5.0)
+                .lock_rotations()
+                .can_sleep(false),
+            ColliderBuilder::ball(radius as f32)
+                .density(1.0)
+                .friction(0.0)
+                .restitution(0.0),
+        );
+        handles.push(h);
+    }
+    let read = |world: &PhysicsWorld| -> Vec<DVec2> {
+        handles
+            .iter()
+            .map(|&h| {
+                let p = world.bodies[h].translation();
+                DVec2::new(f64::from(p.x), f64::from(p.y))
+            })
+            .collect()
+    };
+    let mut steps = 0;
+    let mut converged = false;
+    let mut positions = read(&world);
+    // Only the steps are timed (as only the relaxation is for ours): not the world's set-up nor
+    // our overlap measure between steps.
+    let mut wall_s = 0.0;
+    while steps < 20_000 {
+        let t = Instant::now();
+        world.step();
+        wall_s += t.elapsed().as_secs_f64();
+        steps += 1;
+        positions = read(&world);
+        let (worst, _) = max_overlap(&positions, r, &grid_pairs(&positions, r, 0.0));
+        if worst <= tolerance {
+            converged = true;
+            break;
+        }
+    }
+    Outcome {
+        name: "rapier2d 0.36".into(),
+        wall_s,
+        work: format!("{steps} steps"),
+        converged,
+        positions,
+    }
+}
