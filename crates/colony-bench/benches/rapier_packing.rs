@@ -4,7 +4,7 @@
 //! `Σ m |x − x₀|²` against the lowest found — heavy overlaps make the problem non-convex, with
 //! no single reference state — and packing fraction).
 //!
-//! `cargo bench -p colony-bench --bench rapier_packing` prints the table and writes
+//! `cargo bench -p colony-bench --bench rapier_packing` prints the table (CSV) and writes
 //! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
 //! the disc count).
 //!
@@ -17,7 +17,7 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use colony_cli::bench::{dense_packing, relax_packing};
+use colony_cli::bench::{dense_packing, displacement_cost, relax_packing};
 use colony_kernel::geometry::{grid_pairs, max_overlap, packing_fraction};
 use colony_kernel::relaxation::Method;
 use colony_kernel::{DVec2, ball_mass};
@@ -61,13 +61,7 @@ fn main() {
     }
     outcomes.push(rapier(&x0, &r, tolerance));
 
-    let cost = |x: &[DVec2]| -> f64 {
-        x.iter()
-            .zip(&x0)
-            .zip(&m)
-            .map(|((a, b), m)| m * (*a - *b).length_squared())
-            .sum()
-    };
+    let cost = |x: &[DVec2]| displacement_cost(x, &x0, &m);
     let best = outcomes
         .iter()
         .map(|o| cost(&o.positions))
@@ -77,24 +71,10 @@ fn main() {
          cost = sum m |x - x0|^2 against the lowest found ({best:.6e})\n\
          solver,wall_s,work,converged,max_overlap_over_r,cost_over_lowest,packing_fraction\n"
     );
-    println!(
-        "{:<22} {:>8} {:>16} {:>9} {:>10} {:>8} {:>7}",
-        "solver", "wall s", "work", "converged", "overlap/R", "cost", "phi"
-    );
     for o in &outcomes {
         let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
         let phi = packing_fraction(&o.positions, &r);
         let ratio = cost(&o.positions) / best;
-        println!(
-            "{:<22} {:>8.3} {:>16} {:>9} {:>10.2e} {:>8.3} {:>7.4}",
-            o.name,
-            o.wall_s,
-            o.work,
-            o.converged,
-            worst / mean_r,
-            ratio,
-            phi
-        );
         let _ = writeln!(
             csv,
             "{},{:.4},{},{},{:.3e},{:.6},{:.4}",
@@ -107,6 +87,7 @@ fn main() {
             phi
         );
     }
+    print!("{csv}");
     std::fs::create_dir_all(&out).expect("output directory");
     std::fs::write(format!("{out}/rapier.csv"), csv).expect("write rapier.csv");
     println!("wrote {out}/rapier.csv");

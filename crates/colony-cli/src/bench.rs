@@ -72,6 +72,16 @@ pub fn dense_packing(n: usize, seed: u64) -> (Vec<DVec2>, Vec<f64>) {
     (x, radii)
 }
 
+/// The mass-weighted squared displacement `Σ m |x − x₀|²` that the relaxation minimises.
+#[must_use]
+pub fn displacement_cost(x: &[DVec2], x0: &[DVec2], m: &[f64]) -> f64 {
+    x.iter()
+        .zip(x0)
+        .zip(m)
+        .map(|((a, b), m)| m * (*a - *b).length_squared())
+        .sum()
+}
+
 /// What [`relax_packing`] did.
 #[derive(Clone, Debug)]
 pub struct PackingRelax {
@@ -406,13 +416,7 @@ fn packing(n: usize, out: &Path) -> Result<(), CliError> {
     let (x0, r) = dense_packing(n, 2);
     let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
     let mean_r = r.iter().sum::<f64>() / n as f64;
-    let cost = |x: &[DVec2]| -> f64 {
-        x.iter()
-            .zip(&x0)
-            .zip(&m)
-            .map(|((a, b), m)| m * (*a - *b).length_squared())
-            .sum()
-    };
+    let cost = |x: &[DVec2]| displacement_cost(x, &x0, &m);
     // Heavy overlaps make the problem far from convex (many non-overlapping states are local
     // minima of the displacement), so there is no one reference state: each answer's cost is
     // reported against the lowest found.
