@@ -103,7 +103,14 @@ fn simulate_in<V: Vector>(scenario: &Scenario, audit: Option<f64>) -> Result<Tra
     let r: Vec<f64> = grains.iter().map(|g| g.radius).collect();
     Ok(Trace {
         packing_fraction: packing_fraction(&x, &r),
-        least_displacement_distance: sim.relaxation_audit().map(|a| a.max_distance),
+        // A reference that did not converge makes the distance meaningless: NaN, not a number.
+        least_displacement_distance: sim.relaxation_audit().map(|a| {
+            if a.unconverged > 0 {
+                f64::NAN
+            } else {
+                a.max_distance
+            }
+        }),
         audit_seconds: sim.relaxation_audit().map_or(0.0, |a| a.seconds),
         rows,
         grains: grains

@@ -8,7 +8,7 @@ use colony_kernel::growth::GrowthLaw;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
 
-use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
+use colony_kernel::relaxation::{Method, RelaxParams, Relaxer, mass_weighted_rms_distance};
 
 use crate::components::*;
 use crate::resources::*;
@@ -353,17 +353,7 @@ pub fn relax_overlaps<V: Vector>(
             ..params.0
         };
         let r = Relaxer::new().relax(&mut x, &mut d, &b.radii, &b.masses, &contacts.0, &reference);
-        // The problem's own metric: mass-weighted RMS distance. (A light newborn bud costs
-        // almost nothing to move, so answers within the tolerance can place it far apart; a
-        // max-norm would measure that degeneracy, not the solver.)
-        let (num, den) = x
-            .iter()
-            .zip(&b.positions)
-            .zip(&b.masses)
-            .fold((0.0, 0.0), |(n, d), ((a, c), m)| {
-                (n + m * (*a - *c).dot(*a - *c), d + m)
-            });
-        let far = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+        let far = mass_weighted_rms_distance(&b.masses, &x, &b.positions);
         audit.max_distance = audit.max_distance.max(far);
         audit.steps += 1;
         audit.unconverged += u64::from(!r.converged);

@@ -701,6 +701,21 @@ pub fn momentum<V: Vector>(masses: &[f64], velocities: &[V]) -> V {
         .fold(V::ZERO, |acc, (&m, &v)| acc + v * m)
 }
 
+/// `√(Σ m |a − b|² / Σ m)`: the distance between two states in the relaxation's own metric (0
+/// without mass). A light grain counts little, as it does in the objective: a newborn bud costs
+/// almost nothing to move, so answers within the tolerance may place it far apart.
+#[must_use]
+pub fn mass_weighted_rms_distance<V: Vector>(masses: &[f64], a: &[V], b: &[V]) -> f64 {
+    let (num, den) = a
+        .iter()
+        .zip(b)
+        .zip(masses)
+        .fold((0.0, 0.0), |(n, d), ((a, b), m)| {
+            (n + m * (*a - *b).dot(*a - *b), d + m)
+        });
+    if den > 0.0 { (num / den).sqrt() } else { 0.0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -853,6 +868,19 @@ mod tests {
         assert!(rep.converged);
         assert!((x[0] - settled[0]).length() < 1e-12 && (x[1] - settled[1]).length() < 1e-12);
         assert!(d[0].length() < 1e-12, "the warm start was not taken back");
+    }
+
+    #[test]
+    fn rms_distance_weights_by_mass() {
+        let a = [DVec2::ZERO, DVec2::ZERO];
+        let b = [DVec2::new(3.0, 4.0), DVec2::new(100.0, 0.0)];
+        // The light grain's large move hardly counts: √((1·25 + 1e-6·1e4) / (1 + 1e-6)).
+        let d = mass_weighted_rms_distance(&[1.0, 1e-6], &a, &b);
+        assert!((d - (25.01f64 / 1.000_001).sqrt()).abs() < 1e-12, "{d}");
+        assert_eq!(
+            mass_weighted_rms_distance::<DVec2>(&[0.0, 0.0], &a, &b),
+            0.0
+        );
     }
 
     #[test]
