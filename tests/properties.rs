@@ -8,15 +8,7 @@ use colony::kernel::relaxation::{Method, RelaxParams, Relaxer, momentum};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const METHODS: [Method; 7] = [
-    Method::Jacobi,
-    Method::JacobiAveraged,
-    Method::GaussSeidel,
-    Method::Pgs,
-    Method::Multilevel,
-    Method::Apgd,
-    Method::Mprgp,
-];
+const METHODS: [Method; 7] = Method::ALL;
 
 fn runner(cases: u32) -> TestRunner {
     let config = Config {

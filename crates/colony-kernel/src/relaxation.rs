@@ -62,6 +62,19 @@ pub enum Method {
     Mprgp,
 }
 
+impl Method {
+    /// Every method, in declaration order (for tests and benchmarks that cover them all).
+    pub const ALL: [Method; 7] = [
+        Method::Jacobi,
+        Method::JacobiAveraged,
+        Method::GaussSeidel,
+        Method::Pgs,
+        Method::Multilevel,
+        Method::Apgd,
+        Method::Mprgp,
+    ];
+}
+
 /// `Multilevel`: `Pgs` sweeps on the grains per cycle.
 pub const MULTILEVEL_FINE_SWEEPS: u32 = 2;
 /// `Multilevel`: sweeps per coarse level per cycle.
@@ -959,15 +972,7 @@ mod parity {
     #[test]
     fn one_and_two_threads_agree_bit_for_bit() {
         let (x0, r, m) = cluster(5000);
-        for method in [
-            Method::Jacobi,
-            Method::JacobiAveraged,
-            Method::GaussSeidel,
-            Method::Pgs,
-            Method::Multilevel,
-            Method::Apgd,
-            Method::Mprgp,
-        ] {
+        for method in Method::ALL {
             let (x1, d1, rep1) = relax_on(1, method, &x0, &r, &m);
             let (x2, d2, rep2) = relax_on(2, method, &x0, &r, &m);
             assert_eq!(rep1, rep2, "{method:?}");
