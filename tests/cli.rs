@@ -447,11 +447,16 @@ fn bench_writes_every_part_with_measured_numbers() {
     let memory = data("memory.csv");
     let bytes: f64 = memory[0][3].parse().unwrap();
     assert!(bytes > 50.0 && bytes < 1e5, "bytes per grain {bytes}");
-    // Two sizes on one and two threads, every time positive.
+    // Two sizes, in random and sorted order, on one and two threads; every time positive (a
+    // sweep's marginal time too: five sweeps took longer than one).
     let scaling = data("scaling.csv");
-    assert_eq!(scaling.len(), 4);
-    for row in &scaling {
-        for k in 3..6 {
+    assert_eq!(scaling.len(), 8);
+    for (row, order) in scaling
+        .iter()
+        .zip(["random", "random", "morton", "morton"].iter().cycle())
+    {
+        assert_eq!(row[1], *order, "{row:?}");
+        for k in 4..7 {
             assert!(row[k].parse::<f64>().unwrap() > 0.0, "{row:?}");
         }
     }

@@ -7,7 +7,8 @@
 //! * `scaling.csv`, `scaling.png` — on dense random packings of each `--sizes` N: contact
 //!   detection (cell grid, incidence table, colouring) and one relaxation sweep (`jacobi`,
 //!   `pgs`), on 1 and 2 threads (rayon pools), median of repeats: seconds, grain updates per
-//!   second, speed-up;
+//!   second, speed-up; each packing once in its random order and once sorted along a Z-order
+//!   curve ([`spatial_order`]);
 //! * `packing.csv` — one dense random packing of `--packing` discs relaxed to 1e-3 of the mean
 //!   radius by each solver (the candidate list rebuilt as in a run): wall time, sweeps, cost
 //!   `Σ m |Δx|²` against the lowest found, packing fraction;
@@ -25,7 +26,9 @@ use std::time::Instant;
 
 use colony_ecs::Simulation;
 use colony_kernel::budding::uniform;
-use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap, packing_fraction};
+use colony_kernel::geometry::{
+    ContactList, grid_pairs, max_overlap, packing_fraction, spatial_order,
+};
 use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
 use colony_kernel::{DVec2, DVec3, Vector, ball_mass};
 use colony_scenario::{GrainSpec, Scenario, Solver};
@@ -53,6 +56,9 @@ pub struct BenchArgs {
     /// Output directory.
     pub out: PathBuf,
 }
+
+/// Sweeps timed beyond the first in the scaling part.
+const SWEEPS: u32 = 4;
 
 /// Target packing fraction of the random packings (heavily overlapping, as in the issue).
 const PHI: f64 = 0.9;
@@ -279,6 +285,8 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
 
 struct ScalingRow {
     grains: usize,
+    /// `random` (as generated) or `morton` (sorted along a Z-order curve).
+    order: &'static str,
     pairs: usize,
     threads: usize,
     detect_s: f64,
@@ -290,40 +298,54 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
     let mut rows = Vec::new();
     for &n in sizes {
         let (x, r) = dense_packing(n, 1);
-        let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
-        let repeats = (2_000_000 / n.max(1)).clamp(3, 21);
-        for threads in [1, 2] {
+        // The same discs along a Z-order curve over cells of one largest diameter.
+        let sorted = spatial_order(&x, 1.2);
+        let xs: Vec<DVec2> = sorted.iter().map(|&k| x[k as usize]).collect();
+        let rs: Vec<f64> = sorted.iter().map(|&k| r[k as usize]).collect();
+        let repeats = (2_000_000 / n.max(1)).clamp(7, 21);
+        for ((order, x, r), threads) in [("random", &x, &r), ("morton", &xs, &rs)]
+            .into_iter()
+            .flat_map(|o| [(o, 1), (o, 2)])
+        {
+            let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+            let (x, r) = (x.as_slice(), r.as_slice());
             let row = pool(threads)?.install(|| {
                 let mut detect = Vec::new();
                 let mut contacts = ContactList::new(0, Vec::new());
                 for _ in 0..repeats {
                     let t = Instant::now();
-                    contacts = ContactList::new(n, grid_pairs(&x, &r, 0.0));
+                    contacts = ContactList::new(n, grid_pairs(x, r, 0.0));
                     detect.push(t.elapsed().as_secs_f64());
                 }
-                // One relaxer for all repeats: its buffers are allocated (and their pages
-                // touched) by a first, untimed call, as in a run.
+                // The marginal cost of a sweep: (t(1 + SWEEPS) − t(1)) / SWEEPS, so the
+                // per-call set-up (buffers sized, the first measure) is not counted; one relaxer
+                // for all repeats, warmed up by an untimed call, as in a run.
                 let sweep = |method: Method| {
                     let mut relaxer = Relaxer::new();
-                    let params = RelaxParams {
-                        method,
-                        warm_start: 0.0,
-                        ..RelaxParams::jacobi(0.0, 1, 0.5)
-                    };
-                    let mut times = Vec::new();
-                    for k in 0..=repeats {
-                        let mut y = x.clone();
+                    let timed = |relaxer: &mut Relaxer<DVec2>, sweeps: u32| {
+                        let params = RelaxParams {
+                            method,
+                            warm_start: 0.0,
+                            ..RelaxParams::jacobi(0.0, sweeps, 0.5)
+                        };
+                        let mut y = x.to_vec();
                         let mut d = vec![DVec2::ZERO; n];
                         let t = Instant::now();
-                        relaxer.relax(&mut y, &mut d, &r, &m, &contacts, &params);
-                        if k > 0 {
-                            times.push(t.elapsed().as_secs_f64());
-                        }
-                    }
-                    median(times)
+                        relaxer.relax(&mut y, &mut d, r, &m, &contacts, &params);
+                        t.elapsed().as_secs_f64()
+                    };
+                    timed(&mut relaxer, 1);
+                    let one = median((0..repeats).map(|_| timed(&mut relaxer, 1)).collect());
+                    let more = median(
+                        (0..repeats)
+                            .map(|_| timed(&mut relaxer, 1 + SWEEPS))
+                            .collect(),
+                    );
+                    (more - one) / f64::from(SWEEPS)
                 };
                 ScalingRow {
                     grains: n,
+                    order,
                     pairs: contacts.pairs.len(),
                     threads,
                     detect_s: median(detect),
@@ -332,24 +354,25 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                 }
             });
             eprintln!(
-                "scaling: N {n}, {threads} thread(s): detect {:.3e} s, jacobi sweep {:.3e} s, pgs sweep {:.3e} s",
+                "scaling: N {n}, {order} order, {threads} thread(s): detect {:.3e} s, jacobi sweep {:.3e} s, pgs sweep {:.3e} s",
                 row.detect_s, row.jacobi_s, row.pgs_s
             );
             rows.push(row);
         }
     }
     let mut csv = String::from(
-        "grains,pairs,threads,detect_s,jacobi_sweep_s,pgs_sweep_s,jacobi_grain_updates_per_s,pgs_grain_updates_per_s,speedup_detect,speedup_jacobi,speedup_pgs\n",
+        "grains,order,pairs,threads,detect_s,jacobi_sweep_s,pgs_sweep_s,jacobi_grain_updates_per_s,pgs_grain_updates_per_s,speedup_detect,speedup_jacobi,speedup_pgs\n",
     );
     for row in &rows {
         let one = rows
             .iter()
-            .find(|o| o.grains == row.grains && o.threads == 1)
+            .find(|o| o.grains == row.grains && o.order == row.order && o.threads == 1)
             .unwrap_or(row);
         let _ = writeln!(
             csv,
-            "{},{},{},{:.4e},{:.4e},{:.4e},{:.4e},{:.4e},{:.3},{:.3},{:.3}",
+            "{},{},{},{},{:.4e},{:.4e},{:.4e},{:.4e},{:.4e},{:.3},{:.3},{:.3}",
             row.grains,
+            row.order,
             row.pairs,
             row.threads,
             row.detect_s,
@@ -363,32 +386,33 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
         );
     }
     write_atomic(&out.join("scaling.csv"), csv.as_bytes())?;
-    let curve = |label: &str, threads: usize, f: fn(&ScalingRow) -> f64, color: RGBColor| {
-        Curve::new(
-            format!("{label}, {threads} thread(s)"),
-            rows.iter()
-                .filter(|r| r.threads == threads)
-                .map(|r| (r.grains as f64, f(r)))
-                .collect(),
-            color,
-            if threads == 1 {
-                Mark::Circles
-            } else {
-                Mark::Squares
-            },
-        )
-    };
+    let curve =
+        |label: &str, order: &str, threads: usize, f: fn(&ScalingRow) -> f64, color: RGBColor| {
+            Curve::new(
+                format!("{label}, {order} order, {threads} thread(s)"),
+                rows.iter()
+                    .filter(|r| r.threads == threads && r.order == order)
+                    .map(|r| (r.grains as f64, f(r)))
+                    .collect(),
+                color,
+                match (threads, order) {
+                    (1, "morton") => Mark::Circles,
+                    (_, "morton") => Mark::Squares,
+                    _ => Mark::Line,
+                },
+            )
+        };
     let time = Panel {
-        title: "dense random packings: time per operation".into(),
+        title: "dense random packings, sorted: time per operation".into(),
         x_label: "grains N".into(),
         y_label: "seconds (median)".into(),
         curves: vec![
-            curve("contact detection", 1, |r| r.detect_s, PALETTE[0]),
-            curve("contact detection", 2, |r| r.detect_s, PALETTE[0]),
-            curve("jacobi sweep", 1, |r| r.jacobi_s, PALETTE[1]),
-            curve("jacobi sweep", 2, |r| r.jacobi_s, PALETTE[1]),
-            curve("pgs sweep", 1, |r| r.pgs_s, PALETTE[2]),
-            curve("pgs sweep", 2, |r| r.pgs_s, PALETTE[2]),
+            curve("contact detection", "morton", 1, |r| r.detect_s, PALETTE[0]),
+            curve("contact detection", "morton", 2, |r| r.detect_s, PALETTE[0]),
+            curve("jacobi sweep", "morton", 1, |r| r.jacobi_s, PALETTE[1]),
+            curve("jacobi sweep", "morton", 2, |r| r.jacobi_s, PALETTE[1]),
+            curve("pgs sweep", "morton", 1, |r| r.pgs_s, PALETTE[2]),
+            curve("pgs sweep", "morton", 2, |r| r.pgs_s, PALETTE[2]),
         ],
         log_x: true,
         log_y: true,
@@ -399,10 +423,41 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
         x_label: "grains N".into(),
         y_label: "grain updates / s".into(),
         curves: vec![
-            curve("jacobi", 1, |r| r.grains as f64 / r.jacobi_s, PALETTE[1]),
-            curve("jacobi", 2, |r| r.grains as f64 / r.jacobi_s, PALETTE[1]),
-            curve("pgs", 1, |r| r.grains as f64 / r.pgs_s, PALETTE[2]),
-            curve("pgs", 2, |r| r.grains as f64 / r.pgs_s, PALETTE[2]),
+            curve(
+                "jacobi",
+                "morton",
+                1,
+                |r| r.grains as f64 / r.jacobi_s,
+                PALETTE[1],
+            ),
+            curve(
+                "jacobi",
+                "morton",
+                2,
+                |r| r.grains as f64 / r.jacobi_s,
+                PALETTE[1],
+            ),
+            curve(
+                "jacobi",
+                "random",
+                1,
+                |r| r.grains as f64 / r.jacobi_s,
+                PALETTE[3],
+            ),
+            curve(
+                "pgs",
+                "morton",
+                1,
+                |r| r.grains as f64 / r.pgs_s,
+                PALETTE[2],
+            ),
+            curve(
+                "pgs",
+                "morton",
+                2,
+                |r| r.grains as f64 / r.pgs_s,
+                PALETTE[2],
+            ),
         ],
         log_x: true,
         log_y: true,

@@ -216,6 +216,61 @@ mod tests {
     }
 }
 
+/// A permutation of the grains along a Z-order (Morton) curve over cells of side `cell`:
+/// `order[k]` is the grain to put at position `k`. Grains near in space get near indices, so
+/// the gathers of every pair kernel stay in the caches and the pairs one thread works on touch
+/// grains few other pairs of another thread touch. Ties (one cell) keep index order, so the
+/// permutation is a pure function of the input.
+///
+/// # Panics
+/// Panics if there are more than `u32::MAX` grains.
+#[must_use]
+pub fn spatial_order<V: Vector>(positions: &[V], cell: f64) -> Vec<u32> {
+    let n = u32::try_from(positions.len()).expect("grain count fits in u32");
+    let mut lo = [f64::INFINITY; 3];
+    for x in positions {
+        for (a, l) in lo.iter_mut().enumerate().take(V::DIM) {
+            *l = l.min(x.component(a));
+        }
+    }
+    let bits = 63 / V::DIM as u32;
+    let top = (1u64 << bits) - 1;
+    let cell = if cell > 0.0 && cell.is_finite() {
+        cell
+    } else {
+        1.0
+    };
+    let key = |x: &V| -> u64 {
+        let mut k = 0u64;
+        for (a, l) in lo.iter().enumerate().take(V::DIM) {
+            let c = ((x.component(a) - l) / cell).floor();
+            let c = if c.is_finite() {
+                (c.max(0.0) as u64).min(top)
+            } else {
+                0
+            };
+            k |= spread(c, V::DIM) << a;
+        }
+        k
+    };
+    let mut keyed: Vec<(u64, u32)> = positions
+        .iter()
+        .zip(0..n)
+        .map(|(x, i)| (key(x), i))
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// The bits of `c` spread `d` apart (bit `b` of `c` to bit `d · b`).
+fn spread(c: u64, d: usize) -> u64 {
+    let mut out = 0;
+    for b in 0..(64 / d) {
+        out |= ((c >> b) & 1) << (d * b);
+    }
+    out
+}
+
 /// Every pair whose surfaces are closer than `skin` (`|x_i − x_j| < R_i + R_j + skin`), found
 /// with a uniform cell grid: grains are counting-sorted into cells of side `2 R_max + skin`, and
 /// each grain looks at its own and the adjacent cells (9 in 2-D, 27 in 3-D). O(N) for bounded
@@ -389,6 +444,47 @@ mod grid_tests {
     use super::*;
     use crate::budding::uniform;
     use crate::math::{DVec2, DVec3};
+
+    #[test]
+    fn spatial_order_is_a_permutation_that_keeps_cells_together() {
+        // A 32 x 32 lattice listed in a scrambled order.
+        let n = 1024usize;
+        let x: Vec<DVec2> = (0..n)
+            .map(|k| {
+                let s = (k * 389) % n;
+                DVec2::new((s % 32) as f64, (s / 32) as f64)
+            })
+            .collect();
+        let order = spatial_order(&x, 4.0);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
+        // Each run of 16 grains along the curve is one 4 x 4 cell.
+        for run in order.chunks(16) {
+            let cell = |g: u32| {
+                (
+                    (x[g as usize].x / 4.0) as i64,
+                    (x[g as usize].y / 4.0) as i64,
+                )
+            };
+            assert!(run.iter().all(|&g| cell(g) == cell(run[0])));
+        }
+        // Consecutive grains are far closer along the curve than in the scrambled input.
+        let mean = |order: &[u32]| {
+            order
+                .windows(2)
+                .map(|w| (x[w[0] as usize] - x[w[1] as usize]).length())
+                .sum::<f64>()
+                / (n - 1) as f64
+        };
+        let scrambled = mean(&(0..n as u32).collect::<Vec<_>>());
+        assert!(
+            mean(&order) < 0.25 * scrambled,
+            "{} {scrambled}",
+            mean(&order)
+        );
+        assert_eq!(spatial_order(&x, 4.0), order, "deterministic");
+    }
 
     fn scatter<V: Vector>(n: usize, side: f64, seed: u64) -> (Vec<V>, Vec<f64>) {
         let x = (0..n)
