@@ -89,7 +89,10 @@ fn no_overlap_above_tolerance_after_any_step_and_momentum_conserved() {
 #[test]
 fn grid_and_all_pairs_give_the_same_colony() {
     // With the Jacobi solver a candidate that does not overlap contributes an exact zero, so a
-    // grid that finds every contact gives the all-pairs result to the bit.
+    // grid that finds every contact gives the all-pairs colony. Not to the bit: the grid's
+    // kernel order is sorted in space (`KernelOrder`), so each grain sums its pairs' moves in
+    // another order than all pairs does, which changes the last bits (about 1e-14 here). A
+    // contact the grid missed would move grains by the tolerance (5e-7) or more.
     let mut s = scenario("colony_small_2d.json");
     s.relaxation.as_mut().unwrap().solver = Solver::Jacobi;
     s.relaxation.as_mut().unwrap().max_iterations = 200_000;
@@ -105,7 +108,20 @@ fn grid_and_all_pairs_give_the_same_colony() {
     };
     let (grid, all) = (run(Detection::Grid), run(Detection::AllPairs));
     assert!(grid.len() > 16);
-    assert_eq!(grid, all);
+    assert_eq!(grid.len(), all.len());
+    for (g, a) in grid.iter().zip(&all) {
+        assert_eq!(
+            (g.id, g.parent, g.generation, g.birth_time, g.radius, g.mass),
+            (a.id, a.parent, a.generation, a.birth_time, a.radius, a.mass)
+        );
+        assert!(
+            (g.position - a.position).length() < 1e-10,
+            "grain {}: {:?} against {:?}",
+            g.id,
+            g.position,
+            a.position
+        );
+    }
 }
 
 /// Bud directions of the founder, from buds that never grow (so never move): each sits exactly

@@ -244,3 +244,45 @@ fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
     }
     assert!(stopped >= 1, "no signal arrived before its run finished");
 }
+
+#[test]
+fn a_checkpoint_whose_kernel_order_is_not_a_permutation_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = "colony_small_2d.json";
+    let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
+    let whole = tmp.path().join("whole");
+    let o = colony(
+        tmp.path(),
+        &["run", &scen, "--out", whole.to_str().unwrap()],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cp = whole.join("checkpoints/checkpoint_00000160.json");
+    let mut v: Value = serde_json::from_str(&fs::read_to_string(&cp).unwrap()).unwrap();
+    let order = v["contact_build"]["order"].as_array_mut().unwrap();
+    assert!(
+        order.len() > 2,
+        "the grid's list is built in a sorted order"
+    );
+    order[1] = order[0].clone();
+    let bad = tmp.path().join("bad.json");
+    fs::write(&bad, v.to_string()).unwrap();
+    let out = tmp.path().join("resumed");
+    let o = colony(
+        tmp.path(),
+        &[
+            "resume",
+            bad.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("contact_build.order is not a permutation"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -74,6 +74,9 @@ pub struct BuildRecord {
     pub radii: Vec<f64>,
     /// Rebuilds so far.
     pub rebuilds: u64,
+    /// The kernel order the list was built in ([`KernelOrder`]; empty: table order).
+    #[serde(default)]
+    pub order: Vec<u32>,
 }
 
 /// A complete checkpoint.
@@ -154,6 +157,7 @@ impl<V: Vector> Simulation<V> {
                 positions: b.positions.iter().map(|x| x.to_vec()).collect(),
                 radii: b.radii.clone(),
                 rebuilds: b.rebuilds,
+                order: w.resource::<KernelOrder>().0.clone(),
             }
         });
         Checkpoint {
@@ -263,6 +267,17 @@ impl<V: Vector> Simulation<V> {
                     positions.len(),
                     grid_pairs(&positions, &b.radii, params.skin()),
                 );
+                let mut seen = vec![false; n];
+                let permutation = b.order.len() == n
+                    && b.order.iter().all(|&t| {
+                        (t as usize) < n && !std::mem::replace(&mut seen[t as usize], true)
+                    });
+                if !(b.order.is_empty() || permutation) {
+                    return Err(SetupError(format!(
+                        "checkpoint: contact_build.order is not a permutation of the {n} grains"
+                    )));
+                }
+                world.resource_mut::<KernelOrder>().0 = b.order.clone();
                 let mut build = world.resource_mut::<ContactBuild<V>>();
                 build.positions = positions;
                 build.radii = b.radii.clone();

@@ -196,6 +196,40 @@ pub struct GrainTable {
     pub entities: Vec<Entity>,
 }
 
+/// The order in which the kernels see the grains: kernel index `k` is table index `self.0[k]`
+/// ([`GrainTable::entities`]); empty means table order. [`Contacts`], [`KernelBuffers`], the
+/// grid's [`ContactBuild`] and the relaxer's warm start are all in kernel order. With the grid,
+/// [`crate::systems::detect_contacts`] sorts it along a Z-order curve at every rebuild it makes,
+/// so grains near in space are near in memory (at 10⁶ grains that halves a sweep, see
+/// `docs/performance.md`).
+#[derive(Resource, Clone, Debug, Default, PartialEq, Eq)]
+pub struct KernelOrder(pub Vec<u32>);
+
+impl KernelOrder {
+    /// The entity at kernel index `k`.
+    ///
+    /// # Panics
+    /// Panics if `k` is out of range.
+    #[must_use]
+    pub fn entity(&self, table: &GrainTable, k: usize) -> Entity {
+        if self.0.is_empty() {
+            table.entities[k]
+        } else {
+            table.entities[self.0[k] as usize]
+        }
+    }
+
+    /// The entities in kernel order.
+    pub fn entities<'a>(&'a self, table: &'a GrainTable) -> impl Iterator<Item = Entity> + 'a {
+        let n = if self.0.is_empty() {
+            table.entities.len()
+        } else {
+            self.0.len()
+        };
+        (0..n).map(move |k| self.entity(table, k))
+    }
+}
+
 /// The contact candidates of this step (indices into [`GrainTable::entities`]).
 #[derive(Resource, Clone, Debug, Default)]
 pub struct Contacts(pub ContactList);

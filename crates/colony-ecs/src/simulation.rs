@@ -302,6 +302,7 @@ impl<V: Vector> Simulation<V> {
             ..RelaxationStats::default()
         });
         world.insert_resource(Contacts::default());
+        world.insert_resource(KernelOrder::default());
         world.insert_resource(KernelBuffers::<V>::default());
         world.insert_resource(StepStats::<V>::default());
         world.insert_resource(SeriesBuffer::<V>::default());

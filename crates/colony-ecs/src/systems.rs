@@ -1,9 +1,10 @@
-//! The systems of a step. Each gathers what one kernel needs in [`GrainTable`] order, calls that
-//! kernel, and scatters the result back; none holds numerical logic of its own.
+//! The systems of a step. Each gathers what one kernel needs (in [`GrainTable`] order, or in
+//! [`KernelOrder`] for the kernels that take the contact list), calls that kernel, and scatters
+//! the result back; none holds numerical logic of its own.
 
 use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
-use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap};
+use colony_kernel::geometry::{ContactList, Pair, grid_pairs, max_overlap, spatial_order};
 use colony_kernel::growth::GrowthLaw;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
@@ -214,12 +215,15 @@ pub fn grow_grains<V: Vector>(
 }
 
 /// Contact candidates: all pairs (rebuilt only when the grain count changes), or the grid's pairs
-/// within the skin, rebuilt when [`ContactBuild::stale`] says a contact might be missing.
+/// within the skin, rebuilt when [`ContactBuild::stale`] says a contact might be missing. A grid
+/// rebuild here also re-sorts the [`KernelOrder`] along a Z-order curve (cells of one largest
+/// diameter) and carries the relaxer's warm start over to the new indices.
 pub fn detect_contacts<V: Vector>(
     params: Res<ContactParams>,
     table: Res<GrainTable>,
     mut contacts: ResMut<Contacts>,
     mut build: ResMut<ContactBuild<V>>,
+    mut order: ResMut<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
     grains: Query<(&Position<V>, &Radius), With<Grain>>,
 ) {
@@ -231,14 +235,58 @@ pub fn detect_contacts<V: Vector>(
         return;
     }
     let b = &mut *buffers;
+    let skin = params.skin();
+    let current = order.0.len() == n || (order.0.is_empty() && build.positions.len() == n);
+    if current {
+        b.positions.clear();
+        b.radii.clear();
+        for e in order.entities(&table) {
+            let (x, r) = grains.get(e).expect("table entities are grains");
+            b.positions.push(x.0);
+            b.radii.push(r.0);
+        }
+        if !build.stale(&b.positions, &b.radii, skin) && contacts.0.grains() == n {
+            return;
+        }
+    }
+    // Rebuild in a fresh order: gather in table order, sort, permute.
+    let mut x = Vec::with_capacity(n);
+    let mut r = Vec::with_capacity(n);
+    for &e in &table.entities {
+        let (p, q) = grains.get(e).expect("table entities are grains");
+        x.push(p.0);
+        r.push(q.0);
+    }
+    let sorted = spatial_order(&x, 2.0 * params.largest_radius.max(f64::MIN_POSITIVE));
     b.positions.clear();
     b.radii.clear();
-    for &e in &table.entities {
-        let (x, r) = grains.get(e).expect("table entities are grains");
-        b.positions.push(x.0);
-        b.radii.push(r.0);
+    b.positions.extend(sorted.iter().map(|&t| x[t as usize]));
+    b.radii.extend(sorted.iter().map(|&t| r[t as usize]));
+    let mut position_of = vec![0u32; n];
+    for (k, &t) in sorted.iter().enumerate() {
+        position_of[t as usize] = k as u32;
     }
-    rebuild_if_stale(&params, &mut contacts, &mut build, &b.positions, &b.radii);
+    let old = std::mem::replace(&mut order.0, sorted);
+    let (pairs, mu) = b.relaxer.separations();
+    let table_index = |k: u32| if old.is_empty() { k } else { old[k as usize] };
+    let mut carried: Vec<(Pair, f64)> = pairs
+        .iter()
+        .zip(mu)
+        .map(|(&[i, j], &m)| {
+            let (a, c) = (
+                position_of[table_index(i) as usize],
+                position_of[table_index(j) as usize],
+            );
+            ([a.min(c), a.max(c)], m)
+        })
+        .collect();
+    carried.sort_unstable_by_key(|&(p, _)| p);
+    let (pairs, mu) = carried.into_iter().unzip();
+    b.relaxer.set_separations(pairs, mu);
+    contacts.0 = ContactList::new(n, grid_pairs(&b.positions, &b.radii, skin));
+    build.positions.clone_from(&b.positions);
+    build.radii.clone_from(&b.radii);
+    build.rebuilds += 1;
 }
 
 /// Rebuilds the grid's candidate list if it may miss a contact; returns whether it did.
@@ -276,6 +324,7 @@ pub fn relax_overlaps<V: Vector>(
     table: Res<GrainTable>,
     mut contacts: ResMut<Contacts>,
     mut build: ResMut<ContactBuild<V>>,
+    order: Res<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<RelaxationStats>,
     audit: Option<ResMut<RelaxationAudit>>,
@@ -294,7 +343,7 @@ pub fn relax_overlaps<V: Vector>(
     b.positions.clear();
     b.radii.clear();
     b.masses.clear();
-    for &e in &table.entities {
+    for e in order.entities(&table) {
         let (x, r, m, _) = grains.get(e).expect("table entities are grains");
         b.positions.push(x.0);
         b.radii.push(r.0);
@@ -365,7 +414,7 @@ pub fn relax_overlaps<V: Vector>(
     stats.converged = report.converged;
     stats.worst_pair = report.worst_pair.map(|[i, j]| {
         let id = |k: u32| {
-            ids.get(table.entities[k as usize])
+            ids.get(order.entity(&table, k as usize))
                 .map_or(u64::MAX, |g| g.0)
         };
         [id(i), id(j)]
@@ -374,7 +423,7 @@ pub fn relax_overlaps<V: Vector>(
         return;
     }
     let inv_dt = 1.0 / clock.dt();
-    for (k, &e) in table.entities.iter().enumerate() {
+    for (k, e) in order.entities(&table).enumerate() {
         let (mut x, _, _, mut u) = grains.get_mut(e).expect("table entities are grains");
         x.0 = b.positions[k];
         u.0 = b.displacements[k] * inv_dt;
@@ -399,6 +448,7 @@ pub fn integrate_contacts<V: Vector>(
     medium: Option<Res<MediumParams>>,
     table: Res<GrainTable>,
     contacts: Res<Contacts>,
+    order: Res<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<IntegrationStats>,
     ids: Query<&GrainId>,
@@ -418,7 +468,7 @@ pub fn integrate_contacts<V: Vector>(
     b.velocities.clear();
     b.radii.clear();
     b.masses.clear();
-    for &e in &table.entities {
+    for e in order.entities(&table) {
         let (x, v, r, m, _) = grains.get(e).expect("table entities are grains");
         b.positions.push(x.0);
         b.velocities.push(v.0);
@@ -435,7 +485,7 @@ pub fn integrate_contacts<V: Vector>(
     {
         let needed = (dt / (SUBSTEP_FRACTION * critical)).ceil();
         let id = |k: u32| {
-            ids.get(table.entities[k as usize])
+            ids.get(order.entity(&table, k as usize))
                 .map_or(u64::MAX, |g| g.0)
         };
         if !params.substep || needed > colony_kernel::forces::MAX_SUBSTEPS as f64 {
@@ -459,7 +509,7 @@ pub fn integrate_contacts<V: Vector>(
         &mut b.forces,
     );
     stats.total_substeps += stats.substeps;
-    for (k, &e) in table.entities.iter().enumerate() {
+    for (k, e) in order.entities(&table).enumerate() {
         let (mut x, mut v, _, _, mut f) = grains.get_mut(e).expect("table entities are grains");
         x.0 = b.positions[k];
         v.0 = b.velocities[k];
@@ -489,6 +539,7 @@ pub fn record_stats<V: Vector>(
     log: Res<LogParams>,
     table: Res<GrainTable>,
     contacts: Res<Contacts>,
+    order: Res<KernelOrder>,
     relaxation: Res<RelaxationStats>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<StepStats<V>>,
@@ -505,7 +556,7 @@ pub fn record_stats<V: Vector>(
         With<Grain>,
     >,
 ) {
-    *stats = measure_stats(&table, &contacts, &mut buffers, &grains);
+    *stats = measure_stats(&table, &contacts, &order, &mut buffers, &grains);
     if clock.step.is_multiple_of(log.every) || clock.step >= time.steps {
         let tracked = table
             .entities
@@ -531,10 +582,12 @@ pub fn record_stats<V: Vector>(
     }
 }
 
-/// The invariants of the current state.
+/// The invariants of the current state (sums in table order; the overlap over the contact list,
+/// in kernel order).
 pub fn measure_stats<V: Vector>(
     table: &GrainTable,
     contacts: &Contacts,
+    order: &KernelOrder,
     buffers: &mut KernelBuffers<V>,
     grains: &Query<
         (
@@ -553,9 +606,7 @@ pub fn measure_stats<V: Vector>(
     b.radii.clear();
     let (mut mass, mut first_moment, mut momentum) = (0.0, V::ZERO, V::ZERO);
     for &e in &table.entities {
-        let (x, v, u, r, m, w) = grains.get(e).expect("table entities are grains");
-        b.positions.push(x.0);
-        b.radii.push(r.0);
+        let (x, v, u, _, m, w) = grains.get(e).expect("table entities are grains");
         mass += m.0;
         first_moment += x.0 * m.0;
         momentum += v.0 * m.0 + u.0 * w.0;
@@ -565,6 +616,11 @@ pub fn measure_stats<V: Vector>(
     } else {
         V::ZERO
     };
+    for e in order.entities(table) {
+        let (x, _, _, r, _, _) = grains.get(e).expect("table entities are grains");
+        b.positions.push(x.0);
+        b.radii.push(r.0);
+    }
     let (max_overlap, _) = max_overlap(&b.positions, &b.radii, &contacts.0.pairs);
     StepStats {
         grains: table.entities.len(),
