@@ -402,18 +402,33 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                 },
             )
         };
+    type Series = (
+        &'static str,
+        &'static str,
+        usize,
+        fn(&ScalingRow) -> f64,
+        RGBColor,
+    );
+    let curves = |series: &[Series]| -> Vec<Curve> {
+        series
+            .iter()
+            .map(|&(label, order, threads, f, color)| curve(label, order, threads, f, color))
+            .collect()
+    };
+    let jacobi_rate: fn(&ScalingRow) -> f64 = |r| r.grains as f64 / r.jacobi_s;
+    let pgs_rate: fn(&ScalingRow) -> f64 = |r| r.grains as f64 / r.pgs_s;
     let time = Panel {
         title: "dense random packings, sorted: time per operation".into(),
         x_label: "grains N".into(),
         y_label: "seconds (median)".into(),
-        curves: vec![
-            curve("contact detection", "morton", 1, |r| r.detect_s, PALETTE[0]),
-            curve("contact detection", "morton", 2, |r| r.detect_s, PALETTE[0]),
-            curve("jacobi sweep", "morton", 1, |r| r.jacobi_s, PALETTE[1]),
-            curve("jacobi sweep", "morton", 2, |r| r.jacobi_s, PALETTE[1]),
-            curve("pgs sweep", "morton", 1, |r| r.pgs_s, PALETTE[2]),
-            curve("pgs sweep", "morton", 2, |r| r.pgs_s, PALETTE[2]),
-        ],
+        curves: curves(&[
+            ("contact detection", "morton", 1, |r| r.detect_s, PALETTE[0]),
+            ("contact detection", "morton", 2, |r| r.detect_s, PALETTE[0]),
+            ("jacobi sweep", "morton", 1, |r| r.jacobi_s, PALETTE[1]),
+            ("jacobi sweep", "morton", 2, |r| r.jacobi_s, PALETTE[1]),
+            ("pgs sweep", "morton", 1, |r| r.pgs_s, PALETTE[2]),
+            ("pgs sweep", "morton", 2, |r| r.pgs_s, PALETTE[2]),
+        ]),
         log_x: true,
         log_y: true,
         legend: Legend::UpperLeft,
@@ -422,43 +437,13 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
         title: "grain updates per second (one sweep)".into(),
         x_label: "grains N".into(),
         y_label: "grain updates / s".into(),
-        curves: vec![
-            curve(
-                "jacobi",
-                "morton",
-                1,
-                |r| r.grains as f64 / r.jacobi_s,
-                PALETTE[1],
-            ),
-            curve(
-                "jacobi",
-                "morton",
-                2,
-                |r| r.grains as f64 / r.jacobi_s,
-                PALETTE[1],
-            ),
-            curve(
-                "jacobi",
-                "random",
-                1,
-                |r| r.grains as f64 / r.jacobi_s,
-                PALETTE[3],
-            ),
-            curve(
-                "pgs",
-                "morton",
-                1,
-                |r| r.grains as f64 / r.pgs_s,
-                PALETTE[2],
-            ),
-            curve(
-                "pgs",
-                "morton",
-                2,
-                |r| r.grains as f64 / r.pgs_s,
-                PALETTE[2],
-            ),
-        ],
+        curves: curves(&[
+            ("jacobi", "morton", 1, jacobi_rate, PALETTE[1]),
+            ("jacobi", "morton", 2, jacobi_rate, PALETTE[1]),
+            ("jacobi", "random", 1, jacobi_rate, PALETTE[3]),
+            ("pgs", "morton", 1, pgs_rate, PALETTE[2]),
+            ("pgs", "morton", 2, pgs_rate, PALETTE[2]),
+        ]),
         log_x: true,
         log_y: true,
         legend: Legend::LowerLeft,
