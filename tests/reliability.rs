@@ -21,6 +21,14 @@ fn with_checkpoints(file: &str, every: u64, patch: impl Fn(&mut Value)) -> Strin
     s.to_string()
 }
 
+/// Runs `scen` to its end into `tmp/<name>` and returns that directory.
+fn run_to_end(tmp: &Path, scen: &str, name: &str) -> std::path::PathBuf {
+    let out = tmp.join(name);
+    let o = colony(tmp, &["run", scen, "--out", out.to_str().unwrap()], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
 fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
     let mut all: Vec<_> = fs::read_dir(dir.join("checkpoints"))
         .ok()?
@@ -40,13 +48,7 @@ fn resuming_from_any_checkpoint_is_bit_identical_in_2d_and_3d_with_budding() {
         "colony_small_2d_bipolar.json",
     ] {
         let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
-        let whole = tmp.path().join(format!("{file}-whole"));
-        let o = colony(
-            tmp.path(),
-            &["run", &scen, "--out", whole.to_str().unwrap()],
-            None,
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let whole = run_to_end(tmp.path(), &scen, &format!("{file}-whole"));
         for step in [40, 160, 320] {
             let cp = whole.join(format!("checkpoints/checkpoint_{step:08}.json"));
             let out = tmp.path().join(format!("{file}-from-{step}"));
@@ -152,16 +154,7 @@ fn wait_for_checkpoint(dir: &Path, child: &mut std::process::Child) -> bool {
 fn sigkill_at_any_moment_leaves_complete_files_and_a_loadable_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let scen = long_scene(tmp.path());
-    let reference = tmp.path().join("reference");
-    assert!(
-        colony(
-            tmp.path(),
-            &["run", &scen, "--out", reference.to_str().unwrap()],
-            None
-        )
-        .status
-        .success()
-    );
+    let reference = run_to_end(tmp.path(), &scen, "reference");
     let mut resumed = 0;
     for (k, delay) in [0u64, 3, 20, 60, 150].into_iter().enumerate() {
         let out = format!("killed-{k}");
@@ -195,16 +188,7 @@ fn sigkill_at_any_moment_leaves_complete_files_and_a_loadable_checkpoint() {
 fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let scen = long_scene(tmp.path());
-    let reference = tmp.path().join("reference");
-    assert!(
-        colony(
-            tmp.path(),
-            &["run", &scen, "--out", reference.to_str().unwrap()],
-            None
-        )
-        .status
-        .success()
-    );
+    let reference = run_to_end(tmp.path(), &scen, "reference");
     let mut stopped = 0;
     for signal in ["-INT", "-TERM"] {
         let out = format!("signal{signal}");
@@ -250,13 +234,7 @@ fn a_checkpoint_whose_kernel_order_is_not_a_permutation_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let file = "colony_small_2d.json";
     let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
-    let whole = tmp.path().join("whole");
-    let o = colony(
-        tmp.path(),
-        &["run", &scen, "--out", whole.to_str().unwrap()],
-        None,
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let whole = run_to_end(tmp.path(), &scen, "whole");
     let cp = whole.join("checkpoints/checkpoint_00000160.json");
     let mut v: Value = serde_json::from_str(&fs::read_to_string(&cp).unwrap()).unwrap();
     let order = v["contact_build"]["order"].as_array_mut().unwrap();
