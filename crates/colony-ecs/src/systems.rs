@@ -4,7 +4,7 @@
 
 use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
-use colony_kernel::geometry::{ContactList, Pair, grid_pairs, max_overlap, spatial_order};
+use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap, spatial_order};
 use colony_kernel::growth::GrowthLaw;
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::MassWeighting;
@@ -235,9 +235,10 @@ pub fn detect_contacts<V: Vector>(
         return;
     }
     let b = &mut *buffers;
-    let skin = params.skin();
     let current = order.0.len() == n || (order.0.is_empty() && build.positions.len() == n);
-    if current {
+    // Table-order positions and radii for the new order: from the kernel-order gather if the
+    // old order is current (it is a permutation then), else gathered afresh.
+    let (x, r) = if current {
         b.positions.clear();
         b.radii.clear();
         for e in order.entities(&table) {
@@ -245,48 +246,46 @@ pub fn detect_contacts<V: Vector>(
             b.positions.push(x.0);
             b.radii.push(r.0);
         }
-        if !build.stale(&b.positions, &b.radii, skin) && contacts.0.grains() == n {
+        if !build.stale(&b.positions, &b.radii, params.skin()) && contacts.0.grains() == n {
             return;
         }
-    }
-    // Rebuild in a fresh order: gather in table order, sort, permute.
-    let mut x = Vec::with_capacity(n);
-    let mut r = Vec::with_capacity(n);
-    for &e in &table.entities {
-        let (p, q) = grains.get(e).expect("table entities are grains");
-        x.push(p.0);
-        r.push(q.0);
-    }
+        let (mut x, mut r) = (vec![V::ZERO; n], vec![0.0; n]);
+        for k in 0..n {
+            let t = if order.0.is_empty() {
+                k
+            } else {
+                order.0[k] as usize
+            };
+            x[t] = b.positions[k];
+            r[t] = b.radii[k];
+        }
+        (x, r)
+    } else {
+        table
+            .entities
+            .iter()
+            .map(|&e| {
+                let (x, r) = grains.get(e).expect("table entities are grains");
+                (x.0, r.0)
+            })
+            .unzip()
+    };
     let sorted = spatial_order(&x, 2.0 * params.largest_radius.max(f64::MIN_POSITIVE));
     b.positions.clear();
     b.radii.clear();
     b.positions.extend(sorted.iter().map(|&t| x[t as usize]));
     b.radii.extend(sorted.iter().map(|&t| r[t as usize]));
-    let mut position_of = vec![0u32; n];
+    // The relaxer's warm start follows its grains: old kernel index → table index → new one.
+    let mut new_index = vec![0u32; n];
     for (k, &t) in sorted.iter().enumerate() {
-        position_of[t as usize] = k as u32;
+        new_index[t as usize] = k as u32;
     }
     let old = std::mem::replace(&mut order.0, sorted);
-    let (pairs, mu) = b.relaxer.separations();
-    let table_index = |k: u32| if old.is_empty() { k } else { old[k as usize] };
-    let mut carried: Vec<(Pair, f64)> = pairs
-        .iter()
-        .zip(mu)
-        .map(|(&[i, j], &m)| {
-            let (a, c) = (
-                position_of[table_index(i) as usize],
-                position_of[table_index(j) as usize],
-            );
-            ([a.min(c), a.max(c)], m)
-        })
-        .collect();
-    carried.sort_unstable_by_key(|&(p, _)| p);
-    let (pairs, mu) = carried.into_iter().unzip();
-    b.relaxer.set_separations(pairs, mu);
-    contacts.0 = ContactList::new(n, grid_pairs(&b.positions, &b.radii, skin));
-    build.positions.clone_from(&b.positions);
-    build.radii.clone_from(&b.radii);
-    build.rebuilds += 1;
+    if !old.is_empty() {
+        new_index = old.iter().map(|&t| new_index[t as usize]).collect();
+    }
+    b.relaxer.renumber(&new_index);
+    rebuild(&params, &mut contacts, &mut build, &b.positions, &b.radii);
 }
 
 /// Rebuilds the grid's candidate list if it may miss a contact; returns whether it did.
@@ -297,17 +296,28 @@ pub fn rebuild_if_stale<V: Vector>(
     positions: &[V],
     radii: &[f64],
 ) -> bool {
-    let skin = params.skin();
-    if !build.stale(positions, radii, skin) && contacts.0.grains() == positions.len() {
+    if !build.stale(positions, radii, params.skin()) && contacts.0.grains() == positions.len() {
         return false;
     }
-    contacts.0 = ContactList::new(positions.len(), grid_pairs(positions, radii, skin));
+    rebuild(params, contacts, build, positions, radii);
+    true
+}
+
+/// The grid's candidate list for these positions and radii, and the build state it is checked
+/// against.
+fn rebuild<V: Vector>(
+    params: &ContactParams,
+    contacts: &mut Contacts,
+    build: &mut ContactBuild<V>,
+    positions: &[V],
+    radii: &[f64],
+) {
+    contacts.0 = ContactList::new(positions.len(), grid_pairs(positions, radii, params.skin()));
     build.positions.clear();
     build.positions.extend_from_slice(positions);
     build.radii.clear();
     build.radii.extend_from_slice(radii);
     build.rebuilds += 1;
-    true
 }
 
 /// The implicit step: relaxes every overlap to tolerance. Positions and induced velocities are

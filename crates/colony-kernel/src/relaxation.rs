@@ -226,6 +226,25 @@ impl<V: Vector> Relaxer<V> {
         self.mu = mu;
     }
 
+    /// Renames the grains of the warm-start memory: grain `k` becomes `new_index[k]` (the grains
+    /// were reordered). Each pair keeps its separation; the pairs are sorted again.
+    ///
+    /// # Panics
+    /// Panics if a remembered pair names a grain `>= new_index.len()`.
+    pub fn renumber(&mut self, new_index: &[u32]) {
+        let mut renamed: Vec<(Pair, f64)> = self
+            .mu_pairs
+            .iter()
+            .zip(&self.mu)
+            .map(|(&[i, j], &m)| {
+                let (a, b) = (new_index[i as usize], new_index[j as usize]);
+                ([a.min(b), a.max(b)], m)
+            })
+            .collect();
+        renamed.sort_unstable_by_key(|&(p, _)| p);
+        (self.mu_pairs, self.mu) = renamed.into_iter().unzip();
+    }
+
     /// The accumulated separations of the last `Pgs` call, in the order of its pairs.
     #[must_use]
     pub fn separations(&self) -> (&[Pair], &[f64]) {
@@ -860,6 +879,18 @@ mod tests {
         assert!(spread > 4.0 + 1e-3, "spread {spread}: no gap left?");
         let (x, _) = chain(Method::Pgs, 1.9);
         assert!((x[2].x - x[0].x - 4.0).abs() < 1e-11);
+    }
+
+    #[test]
+    fn renumbering_keeps_each_separation_with_its_pair() {
+        let mut relaxer = Relaxer::<DVec2>::new();
+        relaxer.set_separations(vec![[0, 1], [0, 2], [1, 2]], vec![0.1, 0.2, 0.3]);
+        // Grain 0 becomes 2, 1 becomes 0, 2 becomes 1.
+        relaxer.renumber(&[2, 0, 1]);
+        let (pairs, mu) = relaxer.separations();
+        assert_eq!(pairs, &[[0, 1], [0, 2], [1, 2]]);
+        // [0, 1] → [0, 2], [0, 2] → [1, 2], [1, 2] → [0, 1], then sorted.
+        assert_eq!(mu, &[0.3, 0.1, 0.2]);
     }
 
     #[test]
