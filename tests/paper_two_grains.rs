@@ -175,6 +175,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         Solver::Multilevel,
         Solver::Apgd,
         Solver::Mprgp,
+        Solver::InteriorPoint,
     ] {
         let mut s = base.clone();
         s.relaxation.as_mut().unwrap().solver = solver;
@@ -193,6 +194,13 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
             Solver::Apgd => assert!(sweeps <= 5 * 250, "apgd took {sweeps} steps"),
             // Conjugate gradients solve a lone pair's linear problem in one step.
             Solver::Mprgp => assert!(sweeps <= 2 * 250, "mprgp took {sweeps} steps"),
+            // A handful of interior steps (factorisations) per growing step.
+            Solver::InteriorPoint => {
+                assert!(
+                    sweeps <= 10 * 250,
+                    "interior_point took {sweeps} factorisations"
+                )
+            }
             Solver::Pgs | Solver::Multilevel => {
                 assert!(sweeps <= 4, "{solver:?} took {sweeps} sweeps")
             }

@@ -229,6 +229,7 @@ impl<V: Vector> Simulation<V> {
                     Solver::Multilevel => Method::Multilevel,
                     Solver::Apgd => Method::Apgd,
                     Solver::Mprgp => Method::Mprgp,
+                    Solver::InteriorPoint => Method::InteriorPoint,
                 },
                 warm_start: 1.0,
             }));

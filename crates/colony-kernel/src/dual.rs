@@ -78,6 +78,17 @@ impl<'a, V: Vector> Linearised<'a, V> {
         self.pairs.len()
     }
 
+    /// The pairs, as given.
+    pub(crate) fn pairs(&self) -> &'a [Pair] {
+        self.pairs
+    }
+
+    /// The unit normal of pair `p` (from its second grain to its first) at the linearisation
+    /// point.
+    pub(crate) fn normal(&self, p: usize) -> V {
+        self.lin[p].0
+    }
+
     /// The gap of pair `p` at the linearisation point.
     pub(crate) fn gap(&self, p: usize) -> f64 {
         self.lin[p].3
@@ -192,7 +203,7 @@ pub(crate) struct LinearSolve {
 
 /// The convergence test on the linear gaps: largest overlap, largest gap of a pair holding a
 /// separation.
-fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
+pub(crate) fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
     // Maxima do not depend on the order: one pass, split or not.
     let fold = |(w, h): (f64, f64), (&m, &g): (&f64, &f64)| {
         (f64::max(w, -g), if m > 0.0 { f64::max(h, g) } else { h })

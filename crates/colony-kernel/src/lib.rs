@@ -12,6 +12,7 @@
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
 //! | [`dual`] | the least-displacement problem linearised, and its accelerated solvers |
 //! | [`multilevel`] | rigid-cluster coarse levels (experimental) |
+//! | [`interior_point`] | the same problem by interior-point steps, each a sparse Cholesky factorisation |
 //! | [`forces`] | the linear spring-dashpot baseline |
 //! | [`integrate`] | explicit integrators |
 //! | [`reference`](mod@reference) | closed-form references |
@@ -22,6 +23,7 @@ pub mod forces;
 pub mod geometry;
 pub mod growth;
 pub mod integrate;
+pub mod interior_point;
 pub mod math;
 pub mod multilevel;
 pub mod reference;

@@ -338,6 +338,21 @@ mod tests {
     }
 
     #[test]
+    fn interior_point_reaches_the_least_displacement_state_in_a_few_factorisations() {
+        let (cost_pgs, sweeps_pgs, _) = solve(Method::Pgs, 1.0);
+        let (cost, factorisations, p) = solve(Method::InteriorPoint, 1.0);
+        assert!(p < 1e-12, "momentum {p}");
+        assert!(
+            (cost / cost_pgs - 1.0).abs() < 1e-6,
+            "pgs {cost_pgs} vs interior point {cost}"
+        );
+        eprintln!(
+            "jammed patch: pgs {sweeps_pgs} sweeps, interior point {factorisations} factorisations"
+        );
+        assert!(factorisations < 40, "{factorisations} factorisations");
+    }
+
+    #[test]
     fn multilevel_is_fast_over_relaxed_but_pgs_is_the_least_displacement_state() {
         let (cost_pgs, sweeps_pgs, p_pgs) = solve(Method::Pgs, 1.0);
         let (cost_ml1, sweeps_ml1, p_ml1) = solve(Method::Multilevel, 1.0);

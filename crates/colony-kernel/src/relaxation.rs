@@ -13,6 +13,7 @@
 //! | `Pgs` | as `GaussSeidel` | each pair's accumulated separation `μ ≥ 0` |
 //! | `Multilevel` | as `Pgs`, plus rigid-cluster coarse levels ([`crate::multilevel`]) | as `Pgs` |
 //! | `Apgd`, `Mprgp` | all pairs at once, on the problem linearised at the call's start ([`crate::dual`]) | as `Pgs` |
+//! | `InteriorPoint` | the same problem, by sparse factorisations ([`crate::interior_point`]) | as `Pgs` |
 //!
 //! A projection that only ever pushes reaches *a* non-overlapping state, not the least-displacement
 //! one: over-pushed grains stay apart. `Pgs` is projected Gauss–Seidel on the dual of
@@ -60,11 +61,15 @@ pub enum Method {
     /// Projected conjugate gradients (Dostál's MPRGP) on the same dual; falls back to `Pgs` when
     /// a grain's mass is zero or not finite (the dual cannot be scaled).
     Mprgp,
+    /// Primal–dual interior point on the same problem, each step a sparse Cholesky
+    /// factorisation, finished by an exact active-set solve ([`crate::interior_point`]); falls
+    /// back to `Pgs` as `Mprgp` does.
+    InteriorPoint,
 }
 
 impl Method {
     /// Every method, in declaration order (for tests and benchmarks that cover them all).
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 8] = [
         Method::Jacobi,
         Method::JacobiAveraged,
         Method::GaussSeidel,
@@ -72,6 +77,7 @@ impl Method {
         Method::Multilevel,
         Method::Apgd,
         Method::Mprgp,
+        Method::InteriorPoint,
     ];
 }
 
@@ -196,6 +202,8 @@ pub struct Relaxer<V> {
     mu: Vec<f64>,
     /// The pairs `mu` belongs to.
     mu_pairs: Vec<Pair>,
+    /// `InteriorPoint`: the symbolic factorisation for the last pair list.
+    factorisation: Option<crate::interior_point::Cache>,
 }
 
 impl<V: Vector> Relaxer<V> {
@@ -207,6 +215,7 @@ impl<V: Vector> Relaxer<V> {
             counts: Vec::new(),
             mu: Vec::new(),
             mu_pairs: Vec::new(),
+            factorisation: None,
         }
     }
 
@@ -281,14 +290,14 @@ impl<V: Vector> Relaxer<V> {
             Method::GaussSeidel | Method::Pgs => {
                 self.relax_coloured(positions, displacements, radii, masses, contacts, params)
             }
-            Method::Mprgp if !dual::scalable(masses) => {
+            Method::Mprgp | Method::InteriorPoint if !dual::scalable(masses) => {
                 let pgs = RelaxParams {
                     method: Method::Pgs,
                     ..*params
                 };
                 self.relax_coloured(positions, displacements, radii, masses, contacts, &pgs)
             }
-            Method::Apgd | Method::Mprgp => {
+            Method::Apgd | Method::Mprgp | Method::InteriorPoint => {
                 self.relax_dual(positions, displacements, radii, masses, contacts, params)
             }
             Method::Multilevel => {
@@ -507,6 +516,15 @@ impl<V: Vector> Relaxer<V> {
                 Method::Mprgp => {
                     dual::solve_mprgp(&lin, masses, &applied, &mut mu, params.tolerance, budget)
                 }
+                Method::InteriorPoint => crate::interior_point::solve(
+                    &lin,
+                    masses,
+                    &applied,
+                    &mut mu,
+                    params.tolerance,
+                    budget,
+                    &mut self.factorisation,
+                ),
                 _ => dual::solve_apgd(&lin, &applied, &mut mu, params.tolerance, budget),
             };
             iterations += solve.iterations;

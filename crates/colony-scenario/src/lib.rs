@@ -304,6 +304,10 @@ pub enum Solver {
     Apgd,
     /// Projected conjugate gradients (MPRGP) on the linearised dual.
     Mprgp,
+    /// Primal–dual interior point on the linearised problem, each step a sparse Cholesky
+    /// factorisation, finished by an exact active-set solve: its step count grows only slowly
+    /// with the colony.
+    InteriorPoint,
 }
 
 /// The implicit overlap relaxation.

@@ -1,0 +1,739 @@
+//! `InteriorPoint`: the linearised least-displacement problem of [`crate::dual`] solved by a
+//! primal–dual interior-point method, each step one sparse Cholesky factorisation (faer), and
+//! finished by an exact active-set solve (crossover).
+//!
+//! **The problem in the grains' moves.** From the linearisation point grains move by `z`; pair
+//! `p = (i, j)` has unit normal `n_p` (from `j` to `i`) and gap `c_p`, its linear gap is
+//! `h_p(z) = c_p + n_pᵀ (z_i − z_j)`, and the least-displacement state minimises
+//! `½ (z + y_a)ᵀ M (z + y_a)` subject to `h(z) ≥ 0`, where `y_a` are the moves of the separations
+//! already applied in this relaxation. Its multipliers are the pairs' impulses `λ_p = ρ_p μ_p`,
+//! `ρ_p = m_i m_j / (m_i + m_j)`, and at the optimum `M (z + y_a) = Jᵀ λ`: the grains move exactly
+//! as the separations `μ` of the other methods move them, pair by pair, so momentum is conserved
+//! to round-off whatever the solver's own accuracy.
+//!
+//! **Interior point.** Mehrotra's predictor–corrector on the slacks `s = h(z) ≥ 0` and the
+//! multipliers, centred on `s_p μ_p = σ ν` (the complementarity is measured in `μ = λ / ρ`, so a
+//! newborn bud's contacts are centred like a mature cell's). Each step factorises the reduced
+//! Newton matrix `M + Jᵀ diag(λ / s) J` (symmetric positive definite for positive masses,
+//! whatever the contact network) and solves with it twice. The step count grows only slowly with
+//! the colony (about 11 at 256 pairs, 16 at 10³, 22 at 4·10³ on `yeast_colony_2d.json`), and the
+//! factor absorbs the conditioning that makes the iteration counts of the projected methods grow
+//! like the colony.
+//!
+//! **Crossover.** An interior point approaches the answer without reaching it. Once the pairs
+//! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly: multiplier
+//! rounds `λ ← λ − κ h(z)` with `(M + Σ κ_p ∇h_p ∇h_pᵀ) z = Jᵀ (λ − κ c) − M y_a`, `κ_p = `
+//! [`PENALTY`]` ρ_p`, on one factorisation; then a few active-set corrections (release a pair
+//! that pulls, add a pair that overlaps). The answer is accepted only by the test every solver
+//! uses ([`crate::dual`]): no overlap above the tolerance, no pair holding a separation with a
+//! gap above it; otherwise the interior steps go on.
+//!
+//! **Sparsity.** The symbolic factorisation (AMD ordering, supernodes) depends only on the
+//! candidate pairs, so it is computed once per contact list and kept in [`Cache`].
+//!
+//! **Determinism.** faer is built without its parallel feature and called with `Par::Seq`; the
+//! assembly and every pass over the pairs run in a fixed order. The answer is bit-identical
+//! whatever the thread count (and so this solver does not use the second core).
+
+use std::cell::RefCell;
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
+
+use crate::dual::{LinearSolve, Linearised, test};
+use crate::geometry::Pair;
+use crate::math::Vector;
+
+/// The crossover's penalty relative to a pair's reduced mass: a multiplier round contracts the
+/// error of a mode of the (unit-diagonal) dual operator with eigenvalue `e` by `1 / (1 + β e)`,
+/// and the Newton matrix's condition number, about `4 β`, leaves the solve accurate to ~1e-9.
+pub const PENALTY: f64 = 1e6;
+/// Interior-point steps before the solve reports non-convergence.
+const MAX_INTERIOR_STEPS: u32 = 60;
+/// Active-set corrections one crossover may make.
+const MAX_CROSSOVER_STEPS: u32 = 4;
+/// Multiplier rounds on one active set.
+const MAX_ROUNDS: u32 = 12;
+
+/// The symbolic part of the factorisation for one candidate-pair list, and where each entry of
+/// the Hessian sits in the values array.
+#[derive(Debug)]
+pub struct Cache {
+    /// The pairs the pattern was built for.
+    pairs: Vec<Pair>,
+    dim: usize,
+    pattern: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    /// Start of each column in the values array.
+    col_ptr: Vec<usize>,
+    /// Each pair's position among its first grain's pairs (that grain's off-diagonal block).
+    rank: Vec<usize>,
+}
+
+impl Cache {
+    /// The pattern of the lower triangle of `M + Σ ∇h ∇hᵀ` over `pairs` (sorted, `i < j`), for
+    /// `grains` grains of dimension `dim`, and its symbolic factorisation.
+    fn new(grains: usize, dim: usize, pairs: &[Pair]) -> Option<Self> {
+        // Pairs are sorted, so each grain's pairs as first member are consecutive.
+        let mut upper = vec![0usize; grains];
+        let mut rank = Vec::with_capacity(pairs.len());
+        for &[i, _] in pairs {
+            rank.push(upper[i as usize]);
+            upper[i as usize] += 1;
+        }
+        let n = grains * dim;
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        let mut first = 0;
+        for a in 0..grains {
+            let neighbours = &pairs[first..first + upper[a]];
+            first += upper[a];
+            for q in 0..dim {
+                row_idx.extend((q..dim).map(|p| dim * a + p));
+                for &[_, b] in neighbours {
+                    row_idx.extend((0..dim).map(|p| dim * b as usize + p));
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
+        // Supernodal always: on colony graphs faer's automatic choice picks the simplicial
+        // factorisation, measured 4× slower at 8192 grains and 12× at 10⁵.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            params,
+        )
+        .ok()?;
+        Some(Self {
+            pairs: pairs.to_vec(),
+            dim,
+            pattern,
+            symbolic,
+            col_ptr,
+            rank,
+        })
+    }
+
+    /// The values of `M + Σ_p penalty_p ∇h_p ∇h_pᵀ` in the pattern's order.
+    fn assemble<V: Vector>(
+        &self,
+        lin: &Linearised<'_, V>,
+        masses: &[f64],
+        penalty: &[f64],
+    ) -> Vec<f64> {
+        let d = self.dim;
+        let mut val = vec![0.0; self.pattern.row_idx().len()];
+        let diag = |a: usize, p: usize, q: usize| self.col_ptr[d * a + q] + (p - q);
+        for (a, &m) in masses.iter().enumerate() {
+            for q in 0..d {
+                val[diag(a, q, q)] = m;
+            }
+        }
+        for (p, (&[i, j], &k)) in self.pairs.iter().zip(penalty).enumerate() {
+            if k <= 0.0 {
+                continue;
+            }
+            let n = lin.normal(p);
+            let (i, j) = (i as usize, j as usize);
+            for q in 0..d {
+                for r in q..d {
+                    let v = k * n.component(r) * n.component(q);
+                    val[diag(i, r, q)] += v;
+                    val[diag(j, r, q)] += v;
+                }
+                let base = self.col_ptr[d * i + q] + (d - q) + self.rank[p] * d;
+                for r in 0..d {
+                    val[base + r] -= k * n.component(r) * n.component(q);
+                }
+            }
+        }
+        val
+    }
+}
+
+/// The linearised problem in the grains' moves, with the data every pass needs.
+struct Problem<'l, 'a, V> {
+    lin: &'l Linearised<'a, V>,
+    masses: &'l [f64],
+    /// Reduced mass of each pair: `λ = ρ μ`.
+    rho: Vec<f64>,
+    /// The moves of the separations already applied, flat (`dim` per grain).
+    y_a: Vec<f64>,
+}
+
+impl<V: Vector> Problem<'_, '_, V> {
+    fn unknowns(&self) -> usize {
+        self.masses.len() * V::DIM
+    }
+
+    /// `out = J z`.
+    fn stretch(&self, z: &[f64], out: &mut [f64]) {
+        let d = V::DIM;
+        for (p, (&[i, j], o)) in self.lin.pairs().iter().zip(out.iter_mut()).enumerate() {
+            let n = self.lin.normal(p);
+            let (i, j) = (i as usize, j as usize);
+            *o = (0..d)
+                .map(|k| n.component(k) * (z[d * i + k] - z[d * j + k]))
+                .sum();
+        }
+    }
+
+    /// `out = Jᵀ w − M y_a`: the right-hand side for pair impulses `w`.
+    fn forces(&self, w: &[f64], out: &mut [f64]) {
+        let d = V::DIM;
+        for (u, o) in out.iter_mut().enumerate() {
+            *o = -self.masses[u / d] * self.y_a[u];
+        }
+        for (p, (&[i, j], &wp)) in self.lin.pairs().iter().zip(w).enumerate() {
+            if wp != 0.0 {
+                let n = self.lin.normal(p);
+                for k in 0..d {
+                    out[d * i as usize + k] += wp * n.component(k);
+                    out[d * j as usize + k] -= wp * n.component(k);
+                }
+            }
+        }
+    }
+
+    /// Factorises `M + Σ_p weight_p ∇h_p ∇h_pᵀ`; `None` if it is not numerically positive
+    /// definite (non-finite input) or its workspace cannot be allocated.
+    fn factorise<'c>(&self, cache: &'c Cache, weight: &[f64]) -> Option<Factor<'c>> {
+        let values = cache.assemble(self.lin, self.masses, weight);
+        let matrix = SparseColMatRef::new(cache.pattern.as_ref(), &values);
+        let symbolic = &cache.symbolic;
+        let par = Par::Seq;
+        let mut scratch = MemBuffer::try_new(
+            symbolic
+                .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+                .or(symbolic.solve_in_place_scratch::<f64>(1, par)),
+        )
+        .ok()?;
+        let mut factor = vec![0.0; symbolic.len_val()];
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut factor,
+                matrix,
+                Side::Lower,
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut scratch),
+                Default::default(),
+            )
+            .ok()?;
+        Some(Factor {
+            symbolic,
+            values: factor,
+            scratch: RefCell::new(scratch),
+        })
+    }
+
+    /// The separations `μ = λ / ρ`.
+    fn separations(&self, lambda: &[f64]) -> Vec<f64> {
+        lambda.iter().zip(&self.rho).map(|(l, r)| l / r).collect()
+    }
+}
+
+/// A numeric factorisation, with the workspace its solves use.
+struct Factor<'c> {
+    symbolic: &'c SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    scratch: RefCell<MemBuffer>,
+}
+
+impl Factor<'_> {
+    /// `x ← K⁻¹ x`.
+    fn solve(&self, x: &mut [f64]) {
+        let n = x.len();
+        LltRef::new(self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.scratch.borrow_mut()),
+        );
+    }
+}
+
+/// Solves the linearised problem, writing the total separations into `mu` (of which `applied`
+/// are already applied). `cache` keeps the symbolic factorisation between calls on the same
+/// pair list. Every mass must be positive and finite. `iterations` counts factorisations;
+/// `products` counts passes over the pairs.
+pub(crate) fn solve<V: Vector>(
+    lin: &Linearised<'_, V>,
+    masses: &[f64],
+    applied: &[f64],
+    mu: &mut [f64],
+    tolerance: f64,
+    budget: u32,
+    cache: &mut Option<Cache>,
+) -> LinearSolve {
+    if cache
+        .as_ref()
+        .is_none_or(|c| c.dim != V::DIM || c.pairs != lin.pairs())
+    {
+        *cache = Cache::new(masses.len(), V::DIM, lin.pairs());
+    }
+    let Some(cache) = cache.as_ref() else {
+        return Counts::default().failed();
+    };
+    let rho = lin
+        .pairs()
+        .iter()
+        .map(|&[i, j]| {
+            let (mi, mj) = (masses[i as usize], masses[j as usize]);
+            mi * mj / (mi + mj)
+        })
+        .collect();
+    let y_a = lin
+        .moves(applied)
+        .iter()
+        .flat_map(|x| (0..V::DIM).map(move |k| x.component(k)))
+        .collect();
+    let problem = Problem {
+        lin,
+        masses,
+        rho,
+        y_a,
+    };
+    interior_point(&problem, cache, applied, mu, tolerance, budget)
+}
+
+/// Work done so far.
+#[derive(Default)]
+struct Counts {
+    factorisations: u32,
+    passes: u64,
+}
+
+impl Counts {
+    fn report(&self, converged: bool, max_held_gap: f64) -> LinearSolve {
+        LinearSolve {
+            iterations: self.factorisations,
+            products: self.passes,
+            max_held_gap,
+            converged,
+        }
+    }
+
+    fn failed(&self) -> LinearSolve {
+        self.report(false, f64::NAN)
+    }
+}
+
+/// The step along `(ds, dl)` that keeps `s` and `l` non-negative, at most 1.
+fn max_step(s: &[f64], ds: &[f64], l: &[f64], dl: &[f64]) -> f64 {
+    let mut a: f64 = 1.0;
+    for p in 0..s.len() {
+        if ds[p] < 0.0 {
+            a = a.min(-s[p] / ds[p]);
+        }
+        if dl[p] < 0.0 {
+            a = a.min(-l[p] / dl[p]);
+        }
+    }
+    a
+}
+
+/// A Newton direction of the interior-point system.
+struct Direction {
+    dz: Vec<f64>,
+    ds: Vec<f64>,
+    dl: Vec<f64>,
+}
+
+/// The interior-point iterate and its residuals.
+struct Iterate {
+    z: Vec<f64>,
+    s: Vec<f64>,
+    lambda: Vec<f64>,
+    /// `r_p = s − h(z)`.
+    rp: Vec<f64>,
+    /// `r_d = M (z + y_a) − Jᵀ λ`.
+    rd: Vec<f64>,
+}
+
+impl Iterate {
+    fn residuals<V: Vector>(&mut self, problem: &Problem<'_, '_, V>) {
+        let lin = problem.lin;
+        problem.stretch(&self.z, &mut self.rp);
+        for (p, r) in self.rp.iter_mut().enumerate() {
+            *r = self.s[p] - (lin.gap(p) + *r);
+        }
+        problem.forces(&self.lambda, &mut self.rd);
+        for (u, r) in self.rd.iter_mut().enumerate() {
+            *r = problem.masses[u / V::DIM] * self.z[u] - *r;
+        }
+    }
+
+    /// Solves `M dz − Jᵀ dλ = −r_d`, `ds − J dz = −r_p`, `Λ ds + S dλ = rc` by eliminating
+    /// `ds` and `dλ`: `(M + Jᵀ S⁻¹Λ J) dz = −r_d + Jᵀ S⁻¹ (rc + Λ r_p)`.
+    fn direction<V: Vector>(
+        &self,
+        problem: &Problem<'_, '_, V>,
+        factor: &Factor<'_>,
+        rc: &[f64],
+    ) -> Direction {
+        let np = self.s.len();
+        let w: Vec<f64> = (0..np)
+            .map(|p| (rc[p] + self.lambda[p] * self.rp[p]) / self.s[p])
+            .collect();
+        let mut dz = vec![0.0; problem.unknowns()];
+        problem.forces(&w, &mut dz);
+        for (u, r) in dz.iter_mut().enumerate() {
+            *r += problem.masses[u / V::DIM] * problem.y_a[u] - self.rd[u];
+        }
+        factor.solve(&mut dz);
+        let mut ds = vec![0.0; np];
+        problem.stretch(&dz, &mut ds);
+        let mut dl = vec![0.0; np];
+        for p in 0..np {
+            ds[p] -= self.rp[p];
+            dl[p] = (rc[p] - self.lambda[p] * ds[p]) / self.s[p];
+        }
+        Direction { dz, ds, dl }
+    }
+}
+
+/// Mehrotra's predictor–corrector from a centred start, with a crossover attempt whenever the
+/// held pairs settle (module docs).
+fn interior_point<V: Vector>(
+    problem: &Problem<'_, '_, V>,
+    cache: &Cache,
+    applied: &[f64],
+    mu: &mut [f64],
+    tolerance: f64,
+    budget: u32,
+) -> LinearSolve {
+    let lin = problem.lin;
+    let np = lin.len();
+    let rho = &problem.rho;
+    let mut counts = Counts::default();
+    let mut gap = vec![0.0; np];
+    // Start every slack one largest overlap inside, and every pair's extra separation (on top
+    // of the ones applied, whose moves are `y_a`: the dual residual starts small) so that all
+    // pairs start with the same complementarity τ².
+    let tau = (0..np).map(|p| -lin.gap(p)).fold(tolerance, f64::max);
+    let s: Vec<f64> = (0..np).map(|p| lin.gap(p).max(0.0) + tau).collect();
+    let lambda = (0..np)
+        .map(|p| rho[p] * (applied[p] + tau * tau / s[p]))
+        .collect();
+    let mut it = Iterate {
+        z: vec![0.0; problem.unknowns()],
+        s,
+        lambda,
+        rp: vec![0.0; np],
+        rd: vec![0.0; problem.unknowns()],
+    };
+    let mut last_held: Option<Vec<bool>> = None;
+    let mut crossed: Option<Vec<bool>> = None;
+    let mut held_gap = f64::NAN;
+    for _ in 0..MAX_INTERIOR_STEPS {
+        it.residuals(problem);
+        counts.passes += 2;
+        let mean = (0..np)
+            .map(|p| it.s[p] * it.lambda[p] / rho[p])
+            .sum::<f64>()
+            / np.max(1) as f64;
+        // The answer the iterate stands for: the pairs the barrier holds apart released.
+        for p in 0..np {
+            let m = it.lambda[p] / rho[p];
+            mu[p] = if m > it.s[p] { m } else { 0.0 };
+        }
+        lin.gaps_at(mu, applied, &mut gap);
+        counts.passes += 1;
+        let (worst, held) = test(mu, &gap);
+        held_gap = held;
+        if worst <= tolerance && held <= tolerance {
+            return counts.report(true, held.max(0.0));
+        }
+        // Below this the barrier no longer moves the iterate, only round-off does.
+        if counts.factorisations >= budget
+            || !mean.is_finite()
+            || mean < 1e-4 * tolerance * tolerance
+        {
+            break;
+        }
+        let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
+        let settled = last_held.as_ref() == Some(&holding) || mean < tolerance * tolerance;
+        if settled && crossed.as_ref() != Some(&holding) {
+            if let Some(lambda) = crossover(
+                problem,
+                cache,
+                applied,
+                &holding,
+                &it.lambda,
+                tolerance,
+                &mut counts,
+            ) {
+                let trial = problem.separations(&lambda);
+                lin.gaps_at(&trial, applied, &mut gap);
+                counts.passes += 1;
+                let (worst, held) = test(&trial, &gap);
+                if worst <= tolerance && held <= tolerance {
+                    mu.copy_from_slice(&trial);
+                    return counts.report(true, held.max(0.0));
+                }
+            }
+            crossed = Some(holding.clone());
+        }
+        last_held = Some(holding);
+
+        let weight: Vec<f64> = (0..np).map(|p| it.lambda[p] / it.s[p]).collect();
+        let Some(factor) = problem.factorise(cache, &weight) else {
+            break;
+        };
+        counts.factorisations += 1;
+        // Predictor (affine scaling), then the centred corrector on the same factor.
+        let rc: Vec<f64> = (0..np).map(|p| -it.s[p] * it.lambda[p]).collect();
+        let aff = it.direction(problem, &factor, &rc);
+        let a_aff = max_step(&it.s, &aff.ds, &it.lambda, &aff.dl);
+        let mean_aff = (0..np)
+            .map(|p| (it.s[p] + a_aff * aff.ds[p]) * (it.lambda[p] + a_aff * aff.dl[p]) / rho[p])
+            .sum::<f64>()
+            / np.max(1) as f64;
+        let sigma = (mean_aff / mean).powi(3).min(1.0);
+        let rc: Vec<f64> = (0..np)
+            .map(|p| -it.s[p] * it.lambda[p] - aff.ds[p] * aff.dl[p] + sigma * mean * rho[p])
+            .collect();
+        let step = it.direction(problem, &factor, &rc);
+        counts.passes += 4;
+        let a = (0.995 * max_step(&it.s, &step.ds, &it.lambda, &step.dl)).min(1.0);
+        for (x, dx) in it.z.iter_mut().zip(&step.dz) {
+            *x += a * dx;
+        }
+        for p in 0..np {
+            it.s[p] += a * step.ds[p];
+            it.lambda[p] += a * step.dl[p];
+        }
+    }
+    // The barrier can take the iterate no closer (round-off, or a singular weight): a last
+    // crossover from the pairs it holds now, if not tried already.
+    let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
+    if crossed.as_ref() != Some(&holding)
+        && let Some(lambda) = crossover(
+            problem,
+            cache,
+            applied,
+            &holding,
+            &it.lambda,
+            tolerance,
+            &mut counts,
+        )
+    {
+        let trial = problem.separations(&lambda);
+        lin.gaps_at(&trial, applied, &mut gap);
+        counts.passes += 1;
+        let (worst, held) = test(&trial, &gap);
+        if worst <= tolerance && held <= tolerance {
+            mu.copy_from_slice(&trial);
+            return counts.report(true, held.max(0.0));
+        }
+    }
+    counts.report(false, held_gap)
+}
+
+/// Holds the pairs of `active` at contact exactly, then corrects the set: releases a pair that
+/// pulls, adds a pair that overlaps, at most [`MAX_CROSSOVER_STEPS`] times. Returns the
+/// multipliers once the set is consistent.
+///
+/// Holding is by multiplier rounds in correction form: from the exact gaps `g` of the current
+/// multipliers (the moves they stand for, not the solve's `z`), solve
+/// `(M + Σ_A κ_p ∇h_p ∇h_pᵀ) δz = −Σ_A κ_p g_p ∇h_p` and set `δλ_A = −κ (g + J δz)_A`, with
+/// `κ_p = `[`PENALTY`]` ρ_p`. Each round is a penalty step (contracting a mode of eigenvalue `e`
+/// by `1 / (1 + β e)`) and an iterative refinement at once: the factor's own inaccuracy, about
+/// `4 β` times round-off, is corrected by the next round's exact residual.
+fn crossover<V: Vector>(
+    problem: &Problem<'_, '_, V>,
+    cache: &Cache,
+    applied: &[f64],
+    active: &[bool],
+    lambda: &[f64],
+    tolerance: f64,
+    counts: &mut Counts,
+) -> Option<Vec<f64>> {
+    let lin = problem.lin;
+    let np = lin.len();
+    let mut active = active.to_vec();
+    let mut lambda: Vec<f64> = (0..np)
+        .map(|p| if active[p] { lambda[p] } else { 0.0 })
+        .collect();
+    let mut w = vec![0.0; np];
+    let mut dz = vec![0.0; problem.unknowns()];
+    let mut stretch = vec![0.0; np];
+    let mut g = vec![0.0; np];
+    let gaps = |lambda: &[f64], g: &mut [f64], counts: &mut Counts| {
+        lin.gaps_at(&problem.separations(lambda), applied, g);
+        counts.passes += 1;
+    };
+    for _ in 0..MAX_CROSSOVER_STEPS {
+        let kappa: Vec<f64> = (0..np)
+            .map(|p| {
+                if active[p] {
+                    PENALTY * problem.rho[p]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let factor = problem.factorise(cache, &kappa)?;
+        counts.factorisations += 1;
+        gaps(&lambda, &mut g, counts);
+        for _ in 0..MAX_ROUNDS {
+            let residual = (0..np)
+                .filter(|&p| active[p])
+                .map(|p| g[p].abs())
+                .fold(0.0, f64::max);
+            if residual <= 0.01 * tolerance {
+                break;
+            }
+            for p in 0..np {
+                w[p] = -kappa[p] * g[p];
+            }
+            // `forces` subtracts M y_a; the correction has no such term.
+            problem.forces(&w, &mut dz);
+            for (u, x) in dz.iter_mut().enumerate() {
+                *x += problem.masses[u / V::DIM] * problem.y_a[u];
+            }
+            factor.solve(&mut dz);
+            problem.stretch(&dz, &mut stretch);
+            counts.passes += 2;
+            for p in 0..np {
+                if active[p] {
+                    lambda[p] -= kappa[p] * (g[p] + stretch[p]);
+                }
+            }
+            gaps(&lambda, &mut g, counts);
+        }
+        let mut changed = false;
+        for p in 0..np {
+            let keep = if active[p] {
+                lambda[p] > -0.1 * tolerance * problem.rho[p]
+            } else {
+                g[p] < -0.5 * tolerance
+            };
+            if keep != active[p] {
+                changed = true;
+                active[p] = keep;
+                lambda[p] = 0.0;
+            }
+        }
+        if !changed {
+            return Some(lambda.iter().map(|l| l.max(0.0)).collect());
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::ContactList;
+    use crate::math::DVec2;
+    use crate::relaxation::{Method, RelaxParams, Relaxer, momentum};
+
+    fn relax(x: &mut [DVec2], r: &[f64], m: &[f64], tolerance: f64) -> (Vec<DVec2>, u32) {
+        let contacts = ContactList::all_pairs(x.len());
+        let mut d = vec![DVec2::ZERO; x.len()];
+        let params = RelaxParams {
+            method: Method::InteriorPoint,
+            warm_start: 0.0,
+            ..RelaxParams::jacobi(tolerance, 100, 1.0)
+        };
+        let report = Relaxer::new().relax(x, &mut d, r, m, &contacts, &params);
+        assert!(report.converged, "{report:?}");
+        (d, report.iterations)
+    }
+
+    #[test]
+    fn two_grains_move_by_the_papers_mass_shares() {
+        // Overlap 0.5 along x; the lighter grain takes m_j / (m_i + m_j) = 3/4 of it.
+        let mut x = vec![DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0)];
+        let (r, m) = (vec![1.0, 1.0], vec![1.0, 3.0]);
+        let (d, _) = relax(&mut x, &r, &m, 1e-12);
+        assert!((d[0].x + 0.375).abs() < 1e-12, "{d:?}");
+        assert!((d[1].x - 0.125).abs() < 1e-12, "{d:?}");
+        assert!(d[0].y.abs() < 1e-15 && d[1].y.abs() < 1e-15);
+        assert!(momentum(&m, &d).length() < 1e-15);
+    }
+
+    #[test]
+    fn a_pair_that_would_pull_is_released() {
+        // Three in a row: 0–1 overlap, 1–2 touch with a gap. Holding 1–2 at contact would pull
+        // grain 2 along; the answer leaves it where it is.
+        let mut x = vec![
+            DVec2::new(0.0, 0.0),
+            DVec2::new(1.8, 0.0),
+            DVec2::new(4.3, 0.0),
+        ];
+        let (r, m) = (vec![1.0; 3], vec![1.0; 3]);
+        let (d, _) = relax(&mut x, &r, &m, 1e-12);
+        assert!(
+            (d[0].x + 0.1).abs() < 1e-12 && (d[1].x - 0.1).abs() < 1e-12,
+            "{d:?}"
+        );
+        assert_eq!(d[2], DVec2::ZERO);
+    }
+
+    #[test]
+    fn the_assembled_matrix_is_mass_plus_penalised_normals() {
+        // Four grains, five pairs, in 2-D: compare K v with M v + Σ κ n (nᵀ (v_i − v_j)) at
+        // both ends, for the lower triangle read as symmetric.
+        let x = [
+            DVec2::new(0.0, 0.0),
+            DVec2::new(1.9, 0.2),
+            DVec2::new(0.3, 1.8),
+            DVec2::new(2.1, 2.0),
+        ];
+        let r = [1.0; 4];
+        let m = [1.0, 2.0, 0.5, 3.0];
+        let contacts = ContactList::new(4, vec![[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]);
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let cache = Cache::new(4, 2, &contacts.pairs).expect("pattern");
+        let kappa = [1.0, 0.0, 2.5, 4.0, 0.5];
+        let values = cache.assemble(&lin, &m, &kappa);
+        let v: Vec<f64> = (0..8).map(|k| 0.3 + k as f64 * 0.7).collect();
+        let mut kv = [0.0; 8];
+        let col_ptr = cache.pattern.col_ptr();
+        let row_idx = cache.pattern.row_idx();
+        for c in 0..8 {
+            for e in col_ptr[c]..col_ptr[c + 1] {
+                let row = row_idx[e];
+                kv[row] += values[e] * v[c];
+                if row != c {
+                    kv[c] += values[e] * v[row];
+                }
+            }
+        }
+        let mut expected: Vec<f64> = (0..8).map(|u| m[u / 2] * v[u]).collect();
+        for (p, &[i, j]) in contacts.pairs.iter().enumerate() {
+            let n = lin.normal(p);
+            let (i, j) = (i as usize, j as usize);
+            let s = n.x * (v[2 * i] - v[2 * j]) + n.y * (v[2 * i + 1] - v[2 * j + 1]);
+            expected[2 * i] += kappa[p] * s * n.x;
+            expected[2 * i + 1] += kappa[p] * s * n.y;
+            expected[2 * j] -= kappa[p] * s * n.x;
+            expected[2 * j + 1] -= kappa[p] * s * n.y;
+        }
+        for u in 0..8 {
+            assert!(
+                (kv[u] - expected[u]).abs() < 1e-12,
+                "{u}: {} vs {}",
+                kv[u],
+                expected[u]
+            );
+        }
+    }
+}
