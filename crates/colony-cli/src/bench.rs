@@ -468,6 +468,7 @@ fn packing(n: usize, out: &Path) -> Result<(), CliError> {
         ("pgs", Method::Pgs, 1.0),
         ("apgd", Method::Apgd, 1.0),
         ("mprgp", Method::Mprgp, 1.0),
+        ("interior_point", Method::InteriorPoint, 1.0),
     ] {
         let o = relax_packing(&x0, &r, &m, method, factor, 1e-3 * mean_r, 100_000);
         let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
