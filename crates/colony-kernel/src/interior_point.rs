@@ -21,12 +21,14 @@
 //! like the colony.
 //!
 //! **Crossover.** An interior point approaches the answer without reaching it. Once the pairs
-//! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly: multiplier
-//! rounds `λ ← λ − κ h(z)` with `(M + Σ κ_p ∇h_p ∇h_pᵀ) z = Jᵀ (λ − κ c) − M y_a`, `κ_p = `
-//! [`PENALTY`]` ρ_p`, on one factorisation; then a few active-set corrections (release a pair
-//! that pulls, add a pair that overlaps). The answer is accepted only by the test every solver
-//! uses ([`crate::dual`]): no overlap above the tolerance, no pair holding a separation with a
-//! gap above it; otherwise the interior steps go on.
+//! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly by multiplier
+//! rounds on one factorisation of `M + Σ κ_p ∇h_p ∇h_pᵀ`, `κ_p = `[`PENALTY`]` ρ_p`, in correction
+//! form: each round starts from the exact gaps of the current multipliers (the moves they stand
+//! for), so it is a penalty step and an iterative refinement of the factor's round-off at once.
+//! Then a few active-set corrections (release a pair that pulls, add a pair that overlaps). The
+//! answer is accepted only by the test every solver uses ([`crate::dual`]): no overlap above the
+//! tolerance, no pair holding a separation with a gap above it; otherwise the interior steps go
+//! on.
 //!
 //! **Sparsity.** The symbolic factorisation (AMD ordering, supernodes) depends only on the
 //! candidate pairs, so it is computed once per contact list and kept in [`Cache`].
@@ -437,6 +439,11 @@ fn interior_point<V: Vector>(
         rp: vec![0.0; np],
         rd: vec![0.0; problem.unknowns()],
     };
+    let attempt = |holding: &[bool], lambda: &[f64], counts: &mut Counts, mu: &mut [f64]| {
+        try_crossover(
+            problem, cache, applied, holding, lambda, tolerance, counts, mu,
+        )
+    };
     let mut last_held: Option<Vec<bool>> = None;
     let mut crossed: Option<Vec<bool>> = None;
     let mut held_gap = f64::NAN;
@@ -469,23 +476,8 @@ fn interior_point<V: Vector>(
         let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
         let settled = last_held.as_ref() == Some(&holding) || mean < tolerance * tolerance;
         if settled && crossed.as_ref() != Some(&holding) {
-            if let Some(lambda) = crossover(
-                problem,
-                cache,
-                applied,
-                &holding,
-                &it.lambda,
-                tolerance,
-                &mut counts,
-            ) {
-                let trial = problem.separations(&lambda);
-                lin.gaps_at(&trial, applied, &mut gap);
-                counts.passes += 1;
-                let (worst, held) = test(&trial, &gap);
-                if worst <= tolerance && held <= tolerance {
-                    mu.copy_from_slice(&trial);
-                    return counts.report(true, held.max(0.0));
-                }
+            if let Some(done) = attempt(&holding, &it.lambda, &mut counts, mu) {
+                return done;
             }
             crossed = Some(holding.clone());
         }
@@ -523,26 +515,41 @@ fn interior_point<V: Vector>(
     // crossover from the pairs it holds now, if not tried already.
     let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
     if crossed.as_ref() != Some(&holding)
-        && let Some(lambda) = crossover(
-            problem,
-            cache,
-            applied,
-            &holding,
-            &it.lambda,
-            tolerance,
-            &mut counts,
-        )
+        && let Some(done) = attempt(&holding, &it.lambda, &mut counts, mu)
     {
-        let trial = problem.separations(&lambda);
-        lin.gaps_at(&trial, applied, &mut gap);
-        counts.passes += 1;
-        let (worst, held) = test(&trial, &gap);
-        if worst <= tolerance && held <= tolerance {
-            mu.copy_from_slice(&trial);
-            return counts.report(true, held.max(0.0));
-        }
+        return done;
     }
     counts.report(false, held_gap)
+}
+
+/// A crossover from the pairs `holding`; the report if its answer passes the solvers' test
+/// (and then `mu` holds it).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's state, passed through as it is"
+)]
+fn try_crossover<V: Vector>(
+    problem: &Problem<'_, '_, V>,
+    cache: &Cache,
+    applied: &[f64],
+    holding: &[bool],
+    lambda: &[f64],
+    tolerance: f64,
+    counts: &mut Counts,
+    mu: &mut [f64],
+) -> Option<LinearSolve> {
+    let lambda = crossover(problem, cache, applied, holding, lambda, tolerance, counts)?;
+    let trial = problem.separations(&lambda);
+    let mut gap = vec![0.0; trial.len()];
+    problem.lin.gaps_at(&trial, applied, &mut gap);
+    counts.passes += 1;
+    let (worst, held) = test(&trial, &gap);
+    if worst <= tolerance && held <= tolerance {
+        mu.copy_from_slice(&trial);
+        Some(counts.report(true, held.max(0.0)))
+    } else {
+        None
+    }
 }
 
 /// Holds the pairs of `active` at contact exactly, then corrects the set: releases a pair that
