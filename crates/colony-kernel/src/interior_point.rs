@@ -677,9 +677,9 @@ mod tests {
     }
 
     #[test]
-    fn a_pair_that_would_pull_is_released() {
-        // Three in a row: 0–1 overlap, 1–2 touch with a gap. Holding 1–2 at contact would pull
-        // grain 2 along; the answer leaves it where it is.
+    fn a_pair_with_a_gap_is_not_pulled() {
+        // Three in a row: 0–1 overlap by 0.2, 1–2 apart by 0.5. The barrier starts every pair
+        // with a separation; the answer must hold none on 1–2 and leave grain 2 where it is.
         let mut x = vec![
             DVec2::new(0.0, 0.0),
             DVec2::new(1.8, 0.0),
