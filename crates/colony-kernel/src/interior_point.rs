@@ -15,10 +15,11 @@
 //! multipliers, centred on `s_p μ_p = σ ν` (the complementarity is measured in `μ = λ / ρ`, so a
 //! newborn bud's contacts are centred like a mature cell's). Each step factorises the reduced
 //! Newton matrix `M + Jᵀ diag(λ / s) J` (symmetric positive definite for positive masses,
-//! whatever the contact network) and solves with it twice. The step count grows only slowly with
-//! the colony (about 11 at 256 pairs, 16 at 10³, 22 at 4·10³ on `yeast_colony_2d.json`), and the
-//! factor absorbs the conditioning that makes the iteration counts of the projected methods grow
-//! like the colony.
+//! whatever the contact network) and solves with it twice. The factor absorbs the conditioning
+//! that makes the iteration counts of the projected methods grow like the colony: growing
+//! `yeast_colony_2d_100k.json`, the median work per step went 144 / 201 / 298 factorisations at
+//! 4096 / 8192 / 16 384 grains, against `apgd`'s 6589 / 14 149 / 28 453 iterations
+//! (`docs/bench/colony_100k/colony.csv`, `docs/performance.md`).
 //!
 //! **Crossover.** An interior point approaches the answer without reaching it. Once the pairs
 //! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly by multiplier
