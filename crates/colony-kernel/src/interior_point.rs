@@ -59,7 +59,7 @@ use crate::math::Vector;
 /// and the Newton matrix's condition number, about `4 β`, leaves the solve accurate to ~1e-9.
 pub const PENALTY: f64 = 1e6;
 /// Interior-point steps before the solve reports non-convergence.
-const MAX_INTERIOR_STEPS: u32 = 60;
+const MAX_INTERIOR_STEPS: u32 = 200;
 /// Active-set corrections one crossover may make.
 const MAX_CROSSOVER_STEPS: u32 = 4;
 /// Multiplier rounds on one active set.
