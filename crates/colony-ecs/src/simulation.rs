@@ -259,7 +259,13 @@ impl<V: Vector> Simulation<V> {
             .fold(0.0, f64::max);
         world.insert_resource(ContactParams {
             grid: plan.grid,
-            skin_fraction: scenario.contacts.skin,
+            skin_fraction: scenario.contacts.skin(
+                scenario
+                    .relaxation
+                    .as_ref()
+                    .map(|r| r.solver)
+                    .unwrap_or_default(),
+            ),
             largest_radius: if largest_radius > 0.0 {
                 largest_radius
             } else {

@@ -208,20 +208,38 @@ pub struct ContactsSpec {
     /// `"auto"` (default), `"all_pairs"` or `"grid"`.
     #[serde(default)]
     pub detection: Detection,
-    /// Verlet skin of the grid, as a fraction of the largest radius (> 0); default 0.25.
-    #[serde(default = "default_skin")]
-    pub skin: f64,
+    /// Verlet skin of the grid, as a fraction of the largest radius (> 0); default 1 with the
+    /// `interior_point` solver, 0.25 with the others.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skin: Option<f64>,
 }
 
-fn default_skin() -> f64 {
-    0.25
+impl ContactsSpec {
+    /// The skin of a scene relaxed by `solver` that does not set one: 1 for `interior_point`,
+    /// 0.25 for the others. Each rebuild of the candidate list during a step starts a new solve;
+    /// for `interior_point` that costs some twenty factorisations however little is left to do,
+    /// so a wider skin that rebuilds less pays for its extra pairs, while the projected methods
+    /// pay per pair on every iteration (measured in `docs/performance.md`).
+    #[must_use]
+    pub fn default_skin(solver: Solver) -> f64 {
+        match solver {
+            Solver::InteriorPoint => 1.0,
+            _ => 0.25,
+        }
+    }
+
+    /// The skin this scene uses with `solver`: its own, or the default.
+    #[must_use]
+    pub fn skin(&self, solver: Solver) -> f64 {
+        self.skin.unwrap_or(Self::default_skin(solver))
+    }
 }
 
 impl Default for ContactsSpec {
     fn default() -> Self {
         Self {
             detection: Detection::Auto,
-            skin: default_skin(),
+            skin: None,
         }
     }
 }

@@ -124,6 +124,27 @@ fn non_positive_dt_is_rejected() {
 }
 
 #[test]
+fn the_skin_defaults_by_solver_and_must_be_positive() {
+    let s = Scenario::from_json(PAPER, "s.json").unwrap();
+    assert_eq!(s.contacts.skin, None);
+    assert_eq!(s.contacts.skin(Solver::Pgs), 0.25);
+    assert_eq!(s.contacts.skin(Solver::InteriorPoint), 1.0);
+    let with = |skin: &str| {
+        PAPER.replace(
+            "\"density\": 1.0,",
+            &format!("\"density\": 1.0, \"contacts\": {{ \"skin\": {skin} }},"),
+        )
+    };
+    let s = Scenario::from_json(&with("0.5"), "s.json").unwrap();
+    assert_eq!(s.contacts.skin(Solver::InteriorPoint), 0.5);
+    for skin in ["0.0", "-1"] {
+        let e = err(&with(skin));
+        assert_eq!(e.path, "contacts.skin");
+        assert!(e.message.contains("must be positive"), "{e}");
+    }
+}
+
+#[test]
 fn negative_radius_is_rejected() {
     let e = err(&PAPER.replace("\"radius\": 0.1 }", "\"radius\": -0.1 }"));
     assert_eq!(e.path, "grains[0].radius");

@@ -277,12 +277,14 @@ impl Scenario {
                 );
             }
         }
-        finite("contacts.skin", self.contacts.skin)?;
-        if self.contacts.skin <= 0.0 {
-            return fail(
-                "contacts.skin",
-                format!("the skin must be positive, found {}", self.contacts.skin),
-            );
+        if let Some(skin) = self.contacts.skin {
+            finite("contacts.skin", skin)?;
+            if skin <= 0.0 {
+                return fail(
+                    "contacts.skin",
+                    format!("the skin must be positive, found {skin}"),
+                );
+            }
         }
         if let Some(m) = &self.medium {
             finite("medium.drag", m.drag)?;
