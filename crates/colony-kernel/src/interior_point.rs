@@ -17,9 +17,10 @@
 //! Newton matrix `M + Jᵀ diag(λ / s) J` (symmetric positive definite for positive masses,
 //! whatever the contact network) and solves with it twice. The factor absorbs the conditioning
 //! that makes the iteration counts of the projected methods grow like the colony: growing
-//! `yeast_colony_2d_100k.json`, the median work per step went 144 / 201 / 298 factorisations at
-//! 4096 / 8192 / 16 384 grains, against `apgd`'s 6589 / 14 149 / 28 453 iterations
-//! (`docs/bench/colony_100k/colony.csv`, `docs/performance.md`).
+//! `yeast_colony_2d_100k.json`, the median work per step went 29 / 50 / 58 / 61 / 89
+//! factorisations at 4096 / 8192 / 16 384 / 32 768 / 65 536 grains, against `apgd`'s 7009 /
+//! 15 093 / 28 733 iterations at the first three (`docs/bench/colony_100k/colony.csv`,
+//! `docs/performance.md`).
 //!
 //! **Crossover.** An interior point approaches the answer without reaching it. Once the pairs
 //! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly by multiplier
