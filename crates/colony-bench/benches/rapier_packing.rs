@@ -49,12 +49,18 @@ fn main() {
         ("colony gauss_seidel", Method::GaussSeidel, 1.0),
         ("colony pgs", Method::Pgs, 1.0),
         ("colony apgd", Method::Apgd, 1.0),
+        ("colony interior_point", Method::InteriorPoint, 1.0),
     ] {
         let o = relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000);
+        let unit = if method == Method::InteriorPoint {
+            "factorisations"
+        } else {
+            "sweeps"
+        };
         outcomes.push(Outcome {
             name: name.into(),
             wall_s: o.wall_s,
-            work: format!("{} sweeps", o.sweeps),
+            work: format!("{} {unit}", o.sweeps),
             converged: o.converged,
             positions: o.positions,
         });
