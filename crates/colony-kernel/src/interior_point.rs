@@ -61,6 +61,21 @@ use crate::math::Vector;
 pub const PENALTY: f64 = 1e6;
 /// Interior-point steps before the solve reports non-convergence.
 const MAX_INTERIOR_STEPS: u32 = 200;
+
+#[cfg(test)]
+thread_local! {
+    /// A lower cap for tests of what happens when a solve stops short (this thread only).
+    pub(crate) static TEST_STEP_CAP: std::cell::Cell<u32> =
+        const { std::cell::Cell::new(MAX_INTERIOR_STEPS) };
+}
+
+/// The cap on interior-point steps.
+fn step_cap() -> u32 {
+    #[cfg(test)]
+    return TEST_STEP_CAP.with(std::cell::Cell::get);
+    #[cfg(not(test))]
+    MAX_INTERIOR_STEPS
+}
 /// Active-set corrections one crossover may make.
 const MAX_CROSSOVER_STEPS: u32 = 4;
 /// Multiplier rounds on one active set.
@@ -449,7 +464,7 @@ fn interior_point<V: Vector>(
     let mut last_held: Option<Vec<bool>> = None;
     let mut crossed: Option<Vec<bool>> = None;
     let mut held_gap = f64::NAN;
-    for _ in 0..MAX_INTERIOR_STEPS {
+    for _ in 0..step_cap() {
         it.residuals(problem);
         counts.passes += 2;
         let mean = (0..np)
@@ -664,6 +679,63 @@ mod tests {
         let report = Relaxer::new().relax(x, &mut d, r, m, &contacts, &params);
         assert!(report.converged, "{report:?}");
         (d, report.iterations)
+    }
+
+    /// A solve stopped short by its cap is not applied: the relaxation finishes with `apgd`
+    /// on the same linearisation and reaches the same least-displacement state.
+    #[test]
+    fn a_solve_that_stops_short_hands_over_to_apgd() {
+        // A row of 20 touching discs, the first two overlapping: each correction of a
+        // crossover can add only the next pair, so it needs more than it may make.
+        let x0: Vec<DVec2> = (0..20)
+            .map(|k| DVec2::new(if k == 0 { 0.3 } else { k as f64 }, 0.0))
+            .collect();
+        let r = vec![0.5; 20];
+        let m: Vec<f64> = (0..20).map(|k| 1.0 + (k % 3) as f64).collect();
+        let tolerance = 1e-9;
+        let run = |method: Method, cap: u32| {
+            TEST_STEP_CAP.with(|c| c.set(cap));
+            let mut x = x0.clone();
+            let mut d = vec![DVec2::ZERO; x.len()];
+            let params = RelaxParams {
+                method,
+                warm_start: 0.0,
+                ..RelaxParams::jacobi(tolerance, 100_000, 1.0)
+            };
+            let report =
+                Relaxer::new().relax(&mut x, &mut d, &r, &m, &ContactList::all_pairs(20), &params);
+            TEST_STEP_CAP.with(|c| c.set(MAX_INTERIOR_STEPS));
+            (x, d, report)
+        };
+        // With one interior step a solve cannot finish on its own.
+        let all = ContactList::all_pairs(20);
+        let lin = Linearised::new(&x0, &r, &m, &all);
+        TEST_STEP_CAP.with(|c| c.set(1));
+        let alone = solve(
+            &lin,
+            &m,
+            &[0.0; 190],
+            &mut [0.0; 190],
+            tolerance,
+            1000,
+            &mut None,
+        );
+        TEST_STEP_CAP.with(|c| c.set(MAX_INTERIOR_STEPS));
+        assert!(!alone.converged);
+        let (x, d, report) = run(Method::InteriorPoint, 1);
+        assert!(
+            report.converged && report.max_overlap <= tolerance,
+            "{report:?}"
+        );
+        assert!(momentum(&m, &d).length() < 1e-12);
+        let (y, _, full) = run(Method::InteriorPoint, MAX_INTERIOR_STEPS);
+        assert!(full.converged);
+        let far = x
+            .iter()
+            .zip(&y)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f64::max);
+        assert!(far < 1e-6, "{far}");
     }
 
     #[test]

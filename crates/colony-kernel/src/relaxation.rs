@@ -509,10 +509,11 @@ impl<V: Vector> Relaxer<V> {
             .iter()
             .map(|m| m * params.warm_start.max(0.0))
             .collect();
+        let mut method = params.method;
         loop {
             let lin = dual::Linearised::new(positions, radii, masses, contacts);
             let budget = params.max_iterations - iterations;
-            let solve = match params.method {
+            let solve = match method {
                 Method::Mprgp => {
                     dual::solve_mprgp(&lin, masses, &applied, &mut mu, params.tolerance, budget)
                 }
@@ -529,6 +530,17 @@ impl<V: Vector> Relaxer<V> {
             };
             iterations += solve.iterations;
             visits += solve.products * np as u64;
+            if method == Method::InteriorPoint
+                && !solve.converged
+                && iterations < params.max_iterations
+            {
+                // An interior-point solve that stopped short is not applied: the same
+                // linearisation goes to `apgd`, warm-started from its answer, and so does the rest
+                // of this relaxation (an answer applied short of convergence was seen to leave
+                // every later interior-point solve stalled at its cap).
+                method = Method::Apgd;
+                continue;
+            }
             let delta: Vec<f64> = mu.iter().zip(&applied).map(|(a, b)| a - b).collect();
             let dx = lin.moves(&delta);
             for k in 0..positions.len() {
