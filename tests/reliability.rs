@@ -42,12 +42,24 @@ fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
 #[test]
 fn resuming_from_any_checkpoint_is_bit_identical_in_2d_and_3d_with_budding() {
     let tmp = tempfile::tempdir().unwrap();
-    for file in [
-        "colony_small_2d.json",
-        "colony_small_3d.json",
-        "colony_small_2d_bipolar.json",
+    for (file, solver) in [
+        ("colony_small_2d.json", None),
+        ("colony_small_3d.json", None),
+        ("colony_small_2d_bipolar.json", None),
+        // The interior-point solver keeps a symbolic factorisation between steps, which a
+        // resumed run rebuilds: that must not change a bit.
+        ("colony_small_2d.json", Some("interior_point")),
     ] {
-        let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
+        let text = with_checkpoints(file, 40, |s| {
+            if let Some(solver) = solver {
+                s["relaxation"]["solver"] = solver.into();
+            }
+        });
+        let file = &format!(
+            "{}{file}",
+            solver.map_or(String::new(), |s| format!("{s}-"))
+        );
+        let scen = write(tmp.path(), file, &text);
         let whole = run_to_end(tmp.path(), &scen, &format!("{file}-whole"));
         for step in [40, 160, 320] {
             let cp = whole.join(format!("checkpoints/checkpoint_{step:08}.json"));
