@@ -17,8 +17,11 @@ def main(path):
     spent = collections.defaultdict(lambda: collections.defaultdict(float))
     complete = collections.defaultdict(set)
     last = {}
+    finished = set()
     with open(path) as f:
         for row in csv.reader(f):
+            if row and row[0].startswith("# ") and row[0].endswith(": completed"):
+                finished.add(row[0][2:-len(": completed")])
             if not row or row[0].startswith("#") or row[0] == "solver":
                 continue
             solver, grains, wall, total = row[0], int(row[2]), float(row[4]), float(row[5])
@@ -37,7 +40,7 @@ def main(path):
                 cells.append("—")
                 continue
             at_size = f"{spent[solver][n]:.1f}"
-            if n not in complete[solver]:
+            if n not in complete[solver] and solver not in finished:
                 at_size += " (cut)"
             cells.append(f"{first[solver][n]:.1f} / {at_size}")
         print(f"| `{solver}` | " + " | ".join(cells) + " |")

@@ -217,7 +217,7 @@ pub struct ContactsSpec {
 impl ContactsSpec {
     /// The skin of a scene relaxed by `solver` that does not set one: 1 for `interior_point`,
     /// 0.25 for the others. Each rebuild of the candidate list during a step starts a new solve;
-    /// for `interior_point` that costs some twenty factorisations however little is left to do,
+    /// for `interior_point` that costs a whole interior-point solve however little is left to do,
     /// so a wider skin that rebuilds less pays for its extra pairs, while the projected methods
     /// pay per pair on every iteration (measured in `docs/performance.md`).
     #[must_use]
