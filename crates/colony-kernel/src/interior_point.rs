@@ -693,6 +693,7 @@ mod tests {
         let r = vec![0.5; 20];
         let m: Vec<f64> = (0..20).map(|k| 1.0 + (k % 3) as f64).collect();
         let tolerance = 1e-9;
+        let all = ContactList::all_pairs(20);
         let run = |method: Method, cap: u32| {
             TEST_STEP_CAP.with(|c| c.set(cap));
             let mut x = x0.clone();
@@ -702,13 +703,11 @@ mod tests {
                 warm_start: 0.0,
                 ..RelaxParams::jacobi(tolerance, 100_000, 1.0)
             };
-            let report =
-                Relaxer::new().relax(&mut x, &mut d, &r, &m, &ContactList::all_pairs(20), &params);
+            let report = Relaxer::new().relax(&mut x, &mut d, &r, &m, &all, &params);
             TEST_STEP_CAP.with(|c| c.set(MAX_INTERIOR_STEPS));
             (x, d, report)
         };
         // With one interior step a solve cannot finish on its own.
-        let all = ContactList::all_pairs(20);
         let lin = Linearised::new(&x0, &r, &m, &all);
         TEST_STEP_CAP.with(|c| c.set(1));
         let alone = solve(
