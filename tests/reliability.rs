@@ -49,6 +49,9 @@ fn resuming_from_any_checkpoint_is_bit_identical_in_2d_and_3d_with_budding() {
         // The interior-point solver keeps a symbolic factorisation between steps, which a
         // resumed run rebuilds: that must not change a bit.
         ("colony_small_2d.json", Some("interior_point")),
+        // Gauss–Seidel keeps no separations: its checkpoint must not claim any (issue #3: a
+        // resumed `gauss_seidel` run panicked on a warm start of 0 pairs and n separations).
+        ("colony_small_2d.json", Some("gauss_seidel")),
     ] {
         let text = with_checkpoints(file, 40, |s| {
             if let Some(solver) = solver {
@@ -242,37 +245,58 @@ fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
 }
 
 #[test]
-fn a_checkpoint_whose_kernel_order_is_not_a_permutation_is_refused() {
+fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
     let file = "colony_small_2d.json";
     let scen = write(tmp.path(), file, &with_checkpoints(file, 40, |_| {}));
     let whole = run_to_end(tmp.path(), &scen, "whole");
     let cp = whole.join("checkpoints/checkpoint_00000160.json");
-    let mut v: Value = serde_json::from_str(&fs::read_to_string(&cp).unwrap()).unwrap();
-    let order = v["contact_build"]["order"].as_array_mut().unwrap();
+    let good: Value = serde_json::from_str(&fs::read_to_string(&cp).unwrap()).unwrap();
+    let grains = good["grains"].as_array().unwrap().len();
     assert!(
-        order.len() > 2,
+        good["contact_build"]["order"].as_array().unwrap().len() > 2,
         "the grid's list is built in a sorted order"
     );
-    order[1] = order[0].clone();
-    let bad = tmp.path().join("bad.json");
-    fs::write(&bad, v.to_string()).unwrap();
-    let out = tmp.path().join("resumed");
-    let o = colony(
-        tmp.path(),
-        &[
-            "resume",
-            bad.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
     assert!(
-        err.contains("contact_build.order is not a permutation"),
-        "{err}"
+        good["warm_start"][0].as_array().unwrap().len() > 1,
+        "pgs keeps separations"
     );
-    assert!(!err.contains("panicked"), "{err}");
+    let corruptions: [(&str, fn(&mut Value, usize)); 4] = [
+        ("contact_build.order is not a permutation", |v, _| {
+            let order = v["contact_build"]["order"].as_array_mut().unwrap();
+            order[1] = order[0].clone();
+        }),
+        ("warm_start holds", |v, _| {
+            v["warm_start"][1].as_array_mut().unwrap().pop();
+        }),
+        ("warm_start pair", |v, n| {
+            v["warm_start"][0][0] = serde_json::json!([0, n]);
+        }),
+        ("warm_start pairs are not sorted", |v, _| {
+            let pairs = v["warm_start"][0].as_array_mut().unwrap();
+            pairs[1] = pairs[0].clone();
+        }),
+    ];
+    for (k, (message, corrupt)) in corruptions.into_iter().enumerate() {
+        let mut v = good.clone();
+        corrupt(&mut v, grains);
+        let bad = tmp.path().join(format!("bad{k}.json"));
+        fs::write(&bad, v.to_string()).unwrap();
+        let out = tmp.path().join(format!("resumed{k}"));
+        let o = colony(
+            tmp.path(),
+            &[
+                "resume",
+                bad.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            None,
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{message}: resumed");
+        assert!(err.contains(message), "{message}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.join("final.json").exists(), "{message}: wrote outputs");
+    }
 }

@@ -251,6 +251,23 @@ impl<V: Vector> Simulation<V> {
         world.resource_mut::<NextGrainId>().0 = cp.next_id;
         world.resource_mut::<RelaxationStats>().total_iterations = cp.total_iterations;
         let (pairs, mu) = cp.warm_start.clone();
+        if pairs.len() != mu.len() {
+            return Err(SetupError(format!(
+                "checkpoint: warm_start holds {} pairs but {} separations",
+                pairs.len(),
+                mu.len()
+            )));
+        }
+        if let Some(p) = pairs.iter().find(|&&[i, j]| i >= j || j as usize >= n) {
+            return Err(SetupError(format!(
+                "checkpoint: warm_start pair {p:?} is not two grains i < j of the {n}"
+            )));
+        }
+        if pairs.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(SetupError(
+                "checkpoint: warm_start pairs are not sorted without repeats".to_string(),
+            ));
+        }
         world
             .resource_mut::<KernelBuffers<V>>()
             .relaxer

@@ -604,9 +604,10 @@ impl<V: Vector> Relaxer<V> {
         }
         let x = SharedVectors::from(positions);
         let d = SharedVectors::from(displacements);
-        let mu: Vec<AtomicU64> = self
-            .mu
-            .iter()
+        // In place: `f64` and `AtomicU64` share size and alignment, so these collects reuse the
+        // allocation rather than holding a second copy of every pair's separation.
+        let mu: Vec<AtomicU64> = std::mem::take(&mut self.mu)
+            .into_iter()
             .map(|m| AtomicU64::new(m.to_bits()))
             .collect();
         let omega = params.factor;
@@ -687,8 +688,8 @@ impl<V: Vector> Relaxer<V> {
         d.write_into(displacements);
         if retract {
             self.mu = mu
-                .iter()
-                .map(|m| f64::from_bits(m.load(Ordering::Relaxed)))
+                .into_iter()
+                .map(|m| f64::from_bits(m.into_inner()))
                 .collect();
         }
         report
