@@ -314,6 +314,11 @@ impl<V: Vector> Simulation<V> {
         world.insert_resource(StepStats::<V>::default());
         world.insert_resource(SeriesBuffer::<V>::default());
         world.insert_resource(StepSnapshot::<V>::default());
+        // Every resource exists before the first grain: a resource is an entity, and one
+        // spawned after n grains costs its component's sparse set 4 bytes per grain.
+        world.insert_resource(NextGrainId(0));
+        world.insert_resource(GrainTable::default());
+        world.init_resource::<Schedules>();
 
         let mut spawned: Vec<(u64, Entity)> = Vec::with_capacity(scenario.grains.len());
         for (spec, id) in scenario.grains.iter().zip(scenario.grain_ids()) {
@@ -368,10 +373,10 @@ impl<V: Vector> Simulation<V> {
             spawned.push((id, entity.id()));
         }
         spawned.sort_unstable_by_key(|&(id, _)| id);
-        world.insert_resource(NextGrainId(spawned.last().map_or(0, |&(id, _)| id + 1)));
-        world.insert_resource(GrainTable {
-            entities: spawned.into_iter().map(|(_, e)| e).collect(),
-        });
+        world.resource_mut::<NextGrainId>().0 = spawned.last().map_or(0, |&(id, _)| id + 1);
+        // A fresh vector: collecting `into_iter()` would reuse `spawned`'s allocation, twice the
+        // size of the entities it keeps.
+        world.resource_mut::<GrainTable>().entities = spawned.iter().map(|&(_, e)| e).collect();
 
         // Log the initial state as step 0.
         let mut initial = Schedule::default();

@@ -101,7 +101,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for &(p, first) in self.inc.of(k) {
+                for (p, first) in self.inc.of(k) {
                     let (n, si, sj, _) = self.lin[p as usize];
                     if first {
                         s += n * (delta[p as usize] * si);
@@ -136,7 +136,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for &(p, first) in self.inc.of(k) {
+                for (p, first) in self.inc.of(k) {
                     let p = p as usize;
                     let (n, si, sj, _) = self.lin[p];
                     let d = y[p] - applied[p];

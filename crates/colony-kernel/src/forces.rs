@@ -69,7 +69,7 @@ impl SpringDashpot {
             .with_min_len(MIN_PARALLEL_LEN)
             .for_each(|(k, f)| {
                 let mut sum = V::ZERO;
-                for &(p, first) in incidence.of(k) {
+                for (p, first) in incidence.of(k) {
                     if first {
                         sum += pair_forces[p as usize];
                     } else {

@@ -87,15 +87,16 @@ pub fn max_overlap<V: Vector>(
 pub struct Incidence {
     /// `offsets[k]..offsets[k + 1]` indexes `entries` for grain `k`.
     pub offsets: Vec<u32>,
-    /// Pair index, and whether the grain is the pair's first (`i`) member.
-    pub entries: Vec<(u32, bool)>,
+    /// Pair index `p` and whether the grain is the pair's first (`i`) member, packed as
+    /// `p << 1 | first` (4 bytes an entry, half of a `(u32, bool)`): read them with [`Self::of`].
+    pub entries: Vec<u32>,
 }
 
 impl Incidence {
     /// Builds the table for `n` grains from sorted or unsorted `pairs`.
     ///
     /// # Panics
-    /// Panics if a pair names a grain `>= n` or there are more than `u32::MAX` pairs.
+    /// Panics if a pair names a grain `>= n` or there are more than `2³¹ − 1` pairs.
     #[must_use]
     pub fn new(n: usize, pairs: &[Pair]) -> Self {
         let mut counts = vec![0u32; n + 1];
@@ -108,21 +109,26 @@ impl Incidence {
         }
         let offsets = counts;
         let mut fill = offsets.clone();
-        let mut entries = vec![(0u32, false); 2 * pairs.len()];
+        let mut entries = vec![0u32; 2 * pairs.len()];
         for (p, &[i, j]) in pairs.iter().enumerate() {
-            let p = u32::try_from(p).expect("pair count fits in u32");
-            entries[fill[i as usize] as usize] = (p, true);
+            let p = u32::try_from(p)
+                .ok()
+                .filter(|&p| p < 1 << 31)
+                .expect("pair count fits in 31 bits");
+            entries[fill[i as usize] as usize] = p << 1 | 1;
             fill[i as usize] += 1;
-            entries[fill[j as usize] as usize] = (p, false);
+            entries[fill[j as usize] as usize] = p << 1;
             fill[j as usize] += 1;
         }
         Self { offsets, entries }
     }
 
-    /// The incidence list of grain `k`.
+    /// The incidence list of grain `k`: each pair index, and whether `k` is its first member.
     #[must_use]
-    pub fn of(&self, k: usize) -> &[(u32, bool)] {
-        &self.entries[self.offsets[k] as usize..self.offsets[k + 1] as usize]
+    pub fn of(&self, k: usize) -> impl ExactSizeIterator<Item = (u32, bool)> + '_ {
+        self.entries[self.offsets[k] as usize..self.offsets[k + 1] as usize]
+            .iter()
+            .map(|&e| (e >> 1, e & 1 == 1))
     }
 
     /// Number of grains the table covers.
@@ -209,9 +215,10 @@ mod tests {
     fn incidence_lists_each_pair_twice_in_order() {
         let pairs = all_pairs(3);
         let inc = Incidence::new(3, &pairs);
-        assert_eq!(inc.of(0), &[(0, true), (1, true)]);
-        assert_eq!(inc.of(1), &[(0, false), (2, true)]);
-        assert_eq!(inc.of(2), &[(1, false), (2, false)]);
+        let of = |k| inc.of(k).collect::<Vec<_>>();
+        assert_eq!(of(0), [(0, true), (1, true)]);
+        assert_eq!(of(1), [(0, false), (2, true)]);
+        assert_eq!(of(2), [(1, false), (2, false)]);
         assert_eq!(inc.grains(), 3);
     }
 }

@@ -450,7 +450,6 @@ impl<V: Vector> Relaxer<V> {
                 .for_each(|(k, c)| {
                     *c = incidence
                         .of(k)
-                        .iter()
                         .filter(|(p, _)| moves[*p as usize].separation != V::ZERO)
                         .count() as u32;
                 });
@@ -472,7 +471,7 @@ impl<V: Vector> Relaxer<V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .for_each(|(k, (x, d))| {
                 let mut dx = V::ZERO;
-                for &(p, first) in incidence.of(k) {
+                for (p, first) in incidence.of(k) {
                     let mv = moves[p as usize];
                     if first {
                         dx += mv.separation * mv.share_i;
