@@ -40,19 +40,30 @@ fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
 }
 
 #[test]
-fn resuming_from_any_checkpoint_is_bit_identical_in_2d_and_3d_with_budding() {
+fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d() {
     let tmp = tempfile::tempdir().unwrap();
-    for (file, solver) in [
-        ("colony_small_2d.json", None),
-        ("colony_small_3d.json", None),
-        ("colony_small_2d_bipolar.json", None),
-        // The interior-point solver keeps a symbolic factorisation between steps, which a
-        // resumed run rebuilds: that must not change a bit.
-        ("colony_small_2d.json", Some("interior_point")),
-        // Gauss–Seidel keeps no separations: its checkpoint must not claim any (issue #3: a
-        // resumed `gauss_seidel` run panicked on a warm start of 0 pairs and n separations).
-        ("colony_small_2d.json", Some("gauss_seidel")),
-    ] {
+    // Every solver: each keeps its own state between steps (`pgs` its separations,
+    // `interior_point` a symbolic factorisation a resumed run rebuilds, `gauss_seidel` none,
+    // which its checkpoint once claimed wrongly and a resume panicked on), and none of it may
+    // change a bit.
+    let solvers = [
+        "jacobi",
+        "jacobi_averaged",
+        "gauss_seidel",
+        "pgs",
+        "multilevel",
+        "apgd",
+        "mprgp",
+        "interior_point",
+    ];
+    let runs = solvers
+        .iter()
+        .map(|&s| ("colony_small_2d.json", Some(s)))
+        .chain([
+            ("colony_small_3d.json", None),
+            ("colony_small_2d_bipolar.json", None),
+        ]);
+    for (file, solver) in runs {
         let text = with_checkpoints(file, 40, |s| {
             if let Some(solver) = solver {
                 s["relaxation"]["solver"] = solver.into();
