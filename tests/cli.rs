@@ -444,9 +444,17 @@ fn bench_writes_every_part_with_measured_numbers() {
             .map(|l| l.split(',').map(String::from).collect())
             .collect()
     };
+    // The loose lattice of 2000 grains and the squeezed one of 200 that interior_point relaxes.
     let memory = data("memory.csv");
-    let bytes: f64 = memory[0][3].parse().unwrap();
-    assert!(bytes > 50.0 && bytes < 1e5, "bytes per grain {bytes}");
+    assert_eq!(memory.len(), 2);
+    for (row, (grains, lattice, solver)) in memory.iter().zip([
+        ("2000", "loose", "pgs"),
+        ("200", "squeezed", "interior_point"),
+    ]) {
+        assert_eq!([&row[0][..], &row[1], &row[2]], [grains, lattice, solver]);
+        let bytes: f64 = row[5].parse().unwrap();
+        assert!(bytes > 50.0 && bytes < 1e6, "bytes per grain {row:?}");
+    }
     // Two sizes, in random and sorted order, on one and two threads; every time positive (a
     // sweep's marginal time too: five sweeps took longer than one).
     let scaling = data("scaling.csv");

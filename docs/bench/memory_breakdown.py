@@ -8,7 +8,8 @@ to the innermost frame of a colony crate (and, for allocations made inside bevy_
 innermost bevy_ecs function). Prints a markdown table in bytes per grain.
 
     cargo build --release
-    python3 docs/bench/memory_breakdown.py 1000000      # about 15 s
+    python3 docs/bench/memory_breakdown.py 1000000            # the loose lattice, about 15 s
+    python3 docs/bench/memory_breakdown.py 100000 squeezed    # relaxed by interior_point
 
 massif counts heap bytes requested, not resident pages: the total is a little under the probe's
 resident figure (`docs/bench/memory.csv`), which also counts the allocator's overhead, the
@@ -97,13 +98,15 @@ def snapshots(text):
 
 def main():
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
+    squeezed = sys.argv[2:3] == ["squeezed"]
     exe = os.environ.get("COLONY", "target/release/colony")
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "massif.out")
         subprocess.run(
             ["valgrind", "--tool=massif", f"--massif-out-file={out}", "--depth=60",
              "--threshold=0.1", "--detailed-freq=1", "--max-snapshots=400",
-             exe, "bench", "--memory-probe", str(n)],
+             exe, "bench", "--memory-probe", str(n)]
+            + (["--memory-probe-squeezed"] if squeezed else []),
             check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         text = open(out).read()
     after = []
@@ -115,7 +118,8 @@ def main():
     if not after:
         sys.exit("no snapshot after the scenario was freed")
     heap, sites = max(after, key=lambda s: s[0])
-    print(f"{n} grains: heap peak after set-up {heap / n:.0f} bytes per grain "
+    lattice = "squeezed lattice, interior_point" if squeezed else "loose lattice, pgs"
+    print(f"{n} grains, {lattice}: heap peak after set-up {heap / n:.0f} bytes per grain "
           f"(massif, {exe})\n")
     print("| bytes per grain | allocated at |")
     print("|---|---|")

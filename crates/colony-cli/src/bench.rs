@@ -3,7 +3,8 @@
 //! Four parts, each written as a CSV (and a PNG where a curve says more) into the output
 //! directory:
 //! * `memory.csv` — peak resident memory per grain of a simulation of `--memory` grains through
-//!   two steps (a child process, so nothing else is resident);
+//!   two steps on a loose lattice, and of a tenth as many relaxed by `interior_point` from a
+//!   squeezed one (each a child process, so nothing else is resident);
 //! * `scaling.csv`, `scaling.png` — on dense random packings of each `--sizes` N: contact
 //!   detection (cell grid, incidence table, colouring) and one relaxation sweep (`jacobi`,
 //!   `pgs`), on 1 and 2 threads (rayon pools), median of repeats: seconds, grain updates per
@@ -192,21 +193,28 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 }
 
 /// `colony bench --memory-probe N` in a child: prints the resident kilobytes before set-up and
-/// the peak while a simulation of `n` grains on a loose hexagonal lattice (contact detection and
-/// relaxation scheduled) takes two steps.
+/// the peak while a simulation of `n` grains on a hexagonal lattice (contact detection and
+/// relaxation scheduled) takes two steps. The lattice is loose (no contact, `pgs`: what the
+/// simulation holds) or, if `squeezed`, every neighbour overlaps by 2 % of a diameter
+/// (`interior_point`, which relaxes it: its working memory, the factor, included).
 ///
 /// # Errors
 /// [`CliError::Input`] if the simulation cannot be set up.
-pub fn memory_probe(n: usize) -> Result<(), CliError> {
+pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
     let before = resident_kib();
     let side = (n as f64).sqrt().ceil() as usize;
+    let (dx, dy, solver) = if squeezed {
+        (0.98, 0.98 * 0.75f64.sqrt(), "interior_point")
+    } else {
+        (1.1, 0.95, "pgs")
+    };
     let grains: Vec<GrainSpec> = (0..n)
         .map(|k| {
             let (row, col) = (k / side, k % side);
-            let shift = if row % 2 == 0 { 0.0 } else { 0.55 };
+            let shift = if row % 2 == 0 { 0.0 } else { dx / 2.0 };
             GrainSpec {
                 id: None,
-                position: vec![1.1 * col as f64 + shift, 0.95 * row as f64],
+                position: vec![dx * col as f64 + shift, dy * row as f64],
                 velocity: None,
                 radius: 0.5,
                 mass: None,
@@ -219,9 +227,11 @@ pub fn memory_probe(n: usize) -> Result<(), CliError> {
         })
         .collect();
     let mut scenario = Scenario::from_json(
-        r#"{"dimension": 2, "time": {"dt": 0.01, "t_end": 0.02},
-            "grains": [{"position": [0, 0], "radius": 0.5}],
-            "relaxation": {"solver": "pgs", "tolerance": 1e-6}}"#,
+        &format!(
+            r#"{{"dimension": 2, "time": {{"dt": 0.01, "t_end": 0.02}},
+                "grains": [{{"position": [0, 0], "radius": 0.5}}],
+                "relaxation": {{"solver": "{solver}", "tolerance": 1e-6}}}}"#
+        ),
         "memory-probe",
     )
     .map_err(|e| CliError::Input(e.to_string()))?;
@@ -258,28 +268,46 @@ fn status_kib(key: &str) -> u64 {
         })
         .unwrap_or(0)
 }
+/// The memory part: the loose lattice of `n` grains (what a simulation holds), then a squeezed
+/// one of `n / 10` relaxed by `interior_point` (with a solver's working memory), each in a child.
 fn memory(n: usize, out: &Path) -> Result<(), CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError::Io(e.to_string()))?;
-    let output = Command::new(exe)
-        .args(["bench", "--memory-probe", &n.to_string()])
-        .output()
-        .map_err(|e| CliError::Io(format!("memory probe: {e}")))?;
-    let text = String::from_utf8_lossy(&output.stdout);
-    let mut it = text
-        .split_whitespace()
-        .map(|v| v.parse::<u64>().unwrap_or(0));
-    let (before, peak) = (it.next().unwrap_or(0), it.next().unwrap_or(0));
-    if !output.status.success() || peak == 0 {
-        return Err(CliError::Io(format!(
-            "memory probe failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        )));
+    let mut csv = String::from("grains,lattice,solver,baseline_kib,peak_kib,bytes_per_grain\n");
+    for (grains, squeezed) in [(n, false), ((n / 10).max(1), true)] {
+        let mut cmd = Command::new(&exe);
+        cmd.args(["bench", "--memory-probe", &grains.to_string()]);
+        if squeezed {
+            cmd.arg("--memory-probe-squeezed");
+        }
+        let output = cmd
+            .output()
+            .map_err(|e| CliError::Io(format!("memory probe: {e}")))?;
+        let text = String::from_utf8_lossy(&output.stdout);
+        let mut it = text
+            .split_whitespace()
+            .map(|v| v.parse::<u64>().unwrap_or(0));
+        let (before, peak) = (it.next().unwrap_or(0), it.next().unwrap_or(0));
+        if !output.status.success() || peak == 0 {
+            return Err(CliError::Io(format!(
+                "memory probe failed: {}",
+                String::from_utf8_lossy(&output.stderr)
+            )));
+        }
+        let per_grain = peak.saturating_sub(before) as f64 * 1024.0 / grains as f64;
+        let (lattice, solver) = if squeezed {
+            ("squeezed", "interior_point")
+        } else {
+            ("loose", "pgs")
+        };
+        eprintln!(
+            "memory: {grains} grains, {lattice} lattice, {solver}: peak {peak} KiB, \
+             {per_grain:.0} bytes per grain"
+        );
+        let _ = writeln!(
+            csv,
+            "{grains},{lattice},{solver},{before},{peak},{per_grain:.1}"
+        );
     }
-    let per_grain = (peak - before) as f64 * 1024.0 / n as f64;
-    eprintln!("memory: {n} grains, peak {peak} KiB, {per_grain:.0} bytes per grain");
-    let csv = format!(
-        "grains,baseline_kib,peak_kib,bytes_per_grain\n{n},{before},{peak},{per_grain:.1}\n"
-    );
     write_atomic(&out.join("memory.csv"), csv.as_bytes())
 }
 

@@ -151,7 +151,11 @@ pub enum Command {
         #[arg(long, default_value = "scenarios/yeast_colony_2d.json")]
         colony: PathBuf,
         /// The solvers the growth part compares.
-        #[arg(long, value_delimiter = ',', default_value = "apgd,mprgp,pgs")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "interior_point,apgd,mprgp,pgs"
+        )]
         solvers: Vec<String>,
         /// Wall-time budget of each growth run, seconds.
         #[arg(long, default_value_t = 120.0)]
@@ -162,6 +166,9 @@ pub enum Command {
         /// Internal: measure the peak memory of N grains and print it (used by the memory part).
         #[arg(long, hide = true)]
         memory_probe: Option<usize>,
+        /// Internal: the memory probe's lattice overlaps and `interior_point` relaxes it.
+        #[arg(long, hide = true)]
+        memory_probe_squeezed: bool,
     },
     /// Regenerate the seed paper's Figs. 1, 3, 4 and the convergence study from our runs.
     Figures {
@@ -288,9 +295,10 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             budget,
             out,
             memory_probe,
+            memory_probe_squeezed,
         } => {
             if let Some(n) = memory_probe {
-                return bench::memory_probe(*n);
+                return bench::memory_probe(*n, *memory_probe_squeezed);
             }
             let solvers = solvers
                 .iter()
