@@ -268,6 +268,7 @@ fn status_kib(key: &str) -> u64 {
         })
         .unwrap_or(0)
 }
+
 /// The memory part: the loose lattice of `n` grains (what a simulation holds), then a squeezed
 /// one of `n / 10` relaxed by `interior_point` (with a solver's working memory), each in a child.
 fn memory(n: usize, out: &Path) -> Result<(), CliError> {
