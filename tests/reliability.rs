@@ -29,6 +29,20 @@ fn run_to_end(tmp: &Path, scen: &str, name: &str) -> std::path::PathBuf {
     out
 }
 
+/// `colony resume CHECKPOINT --out OUT`, run in `tmp`.
+fn resume_into(tmp: &Path, checkpoint: &Path, out: &Path) -> std::process::Output {
+    colony(
+        tmp,
+        &[
+            "resume",
+            checkpoint.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    )
+}
+
 fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
     let mut all: Vec<_> = fs::read_dir(dir.join("checkpoints"))
         .ok()?
@@ -78,16 +92,7 @@ fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d(
         for step in [40, 160, 320] {
             let cp = whole.join(format!("checkpoints/checkpoint_{step:08}.json"));
             let out = tmp.path().join(format!("{file}-from-{step}"));
-            let o = colony(
-                tmp.path(),
-                &[
-                    "resume",
-                    cp.to_str().unwrap(),
-                    "--out",
-                    out.to_str().unwrap(),
-                ],
-                None,
-            );
+            let o = resume_into(tmp.path(), &cp, &out);
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
             for f in ["final.json", "series.csv"] {
                 assert!(
@@ -294,16 +299,7 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         let bad = tmp.path().join(format!("bad{k}.json"));
         fs::write(&bad, v.to_string()).unwrap();
         let out = tmp.path().join(format!("resumed{k}"));
-        let o = colony(
-            tmp.path(),
-            &[
-                "resume",
-                bad.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            None,
-        );
+        let o = resume_into(tmp.path(), &bad, &out);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{message}: resumed");
         assert!(err.contains(message), "{message}: {err}");
