@@ -203,10 +203,11 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
     let before = resident_kib();
     let side = (n as f64).sqrt().ceil() as usize;
-    let (dx, dy, solver) = if squeezed {
-        (0.98, 0.98 * 0.75f64.sqrt(), "interior_point")
+    let (_, solver) = probe_kind(squeezed);
+    let (dx, dy) = if squeezed {
+        (0.98, 0.98 * 0.75f64.sqrt())
     } else {
-        (1.1, 0.95, "pgs")
+        (1.1, 0.95)
     };
     let grains: Vec<GrainSpec> = (0..n)
         .map(|k| {
@@ -246,6 +247,15 @@ pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
     }
     println!("{before} {}", peak_kib());
     Ok(())
+}
+
+/// The memory probe's lattice and solver.
+fn probe_kind(squeezed: bool) -> (&'static str, &'static str) {
+    if squeezed {
+        ("squeezed", "interior_point")
+    } else {
+        ("loose", "pgs")
+    }
 }
 
 /// `VmRSS` of this process, in KiB (0 where `/proc` is missing).
@@ -295,11 +305,7 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
             )));
         }
         let per_grain = peak.saturating_sub(before) as f64 * 1024.0 / grains as f64;
-        let (lattice, solver) = if squeezed {
-            ("squeezed", "interior_point")
-        } else {
-            ("loose", "pgs")
-        };
+        let (lattice, solver) = probe_kind(squeezed);
         eprintln!(
             "memory: {grains} grains, {lattice} lattice, {solver}: peak {peak} KiB, \
              {per_grain:.0} bytes per grain"
