@@ -470,7 +470,7 @@ fn bench_writes_every_part_with_measured_numbers() {
     }
     // Every solver reaches the tolerance on a fresh contact list; costs are against the lowest.
     let packing = data("packing.csv");
-    assert_eq!(packing.len(), 7, "one row per solver");
+    assert_eq!(packing.len(), 8, "one row per solver");
     let mut lowest = f64::INFINITY;
     for row in &packing {
         assert_eq!(row[6], "true", "{row:?}");

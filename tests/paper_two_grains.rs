@@ -176,6 +176,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         Solver::Apgd,
         Solver::Mprgp,
         Solver::InteriorPoint,
+        Solver::Fire,
     ] {
         let mut s = base.clone();
         s.relaxation.as_mut().unwrap().solver = solver;
@@ -201,16 +202,25 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
                     "interior_point took {sweeps} factorisations"
                 )
             }
+            // FIRE's first step is a fraction of a projection, and its motion takes a few
+            // iterations to build up.
+            Solver::Fire => assert!(sweeps <= 40 * 250, "fire took {sweeps} iterations"),
             Solver::Pgs | Solver::Multilevel => {
                 assert!(sweeps <= 4, "{solver:?} took {sweeps} sweeps")
             }
         }
         finals.push(t.rows.last().unwrap().tracked[0].position[0]);
     }
-    // Each stops once overlaps are under the tolerance (1e-10), so they agree to it.
+    // Each stops once overlaps are under the tolerance (1e-10), so they agree to it; all but
+    // FIRE, whose inertia carries the pair a little past contact: a gap, here under 1e-9.
+    let fire = finals.pop().unwrap();
     assert!(
         finals.iter().all(|x| (x - finals[0]).abs() < 1e-10),
         "{finals:?}"
+    );
+    assert!(
+        (fire - finals[0]).abs() < 1e-8,
+        "fire {fire} against {finals:?}"
     );
 }
 

@@ -8,7 +8,7 @@ use colony::kernel::relaxation::{Method, RelaxParams, Relaxer, momentum};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const METHODS: [Method; 8] = Method::ALL;
+const METHODS: [Method; 9] = Method::ALL;
 
 fn runner(cases: u32) -> TestRunner {
     let config = Config {

@@ -57,7 +57,8 @@ fn newest_checkpoint(dir: &Path) -> Option<std::path::PathBuf> {
 fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d() {
     let tmp = tempfile::tempdir().unwrap();
     // Every solver: each keeps its own state between steps (`pgs` its separations,
-    // `interior_point` a symbolic factorisation a resumed run rebuilds, `gauss_seidel` none,
+    // `interior_point` a symbolic factorisation a resumed run rebuilds, `fire` velocities only
+    // within a step, `gauss_seidel` none,
     // which its checkpoint once claimed wrongly and a resume panicked on), and none of it may
     // change a bit.
     let solvers = [
@@ -69,6 +70,7 @@ fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d(
         "apgd",
         "mprgp",
         "interior_point",
+        "fire",
     ];
     let runs = solvers
         .iter()

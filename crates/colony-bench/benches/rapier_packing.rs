@@ -50,6 +50,7 @@ fn main() {
         ("colony pgs", Method::Pgs, 1.0),
         ("colony apgd", Method::Apgd, 1.0),
         ("colony interior_point", Method::InteriorPoint, 1.0),
+        ("colony fire", Method::Fire, 1.0),
     ] {
         let o = relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000);
         let unit = if method == Method::InteriorPoint {

@@ -110,7 +110,9 @@ pub struct PackingRelax {
 /// Relaxes `x0` from scratch as a run does: a cell-grid candidate list with a skin of half the
 /// largest radius, relaxed to `tolerance`; then a fresh list of the touching pairs checks the
 /// result, and while grains have met pairs the list did not hold, it is rebuilt and relaxed again
-/// (at most 50 builds; `cap` sweeps per relaxation).
+/// (at most 50 such builds; `cap` sweeps per relaxation). `Fire` also stops once a grain has
+/// moved half the skin, and goes on, its motion kept, on a list rebuilt there (those builds are
+/// counted but not capped: its sweeps are, at `cap` in all).
 #[must_use]
 pub fn relax_packing(
     x0: &[DVec2],
@@ -128,17 +130,26 @@ pub fn relax_packing(
     let (mut sweeps, mut visits, mut builds) = (0u64, 0u64, 0u32);
     let mut converged = false;
     let mut relaxer = Relaxer::new();
-    while builds < 50 {
+    let mut checks = 0;
+    let mut fire_sweeps = 0;
+    while checks < 50 {
         let contacts = ContactList::new(x.len(), grid_pairs(&x, r, skin));
         builds += 1;
         let params = RelaxParams {
             method,
             warm_start: 0.0,
-            ..RelaxParams::jacobi(tolerance, cap, factor)
+            travel: 0.5 * skin,
+            ..RelaxParams::jacobi(tolerance, cap - fire_sweeps, factor)
         };
         let report = relaxer.relax(&mut x, &mut d, r, m, &contacts, &params);
         sweeps += u64::from(report.iterations);
         visits += report.pair_visits;
+        if report.outran {
+            fire_sweeps += report.iterations;
+            continue;
+        }
+        fire_sweeps = 0;
+        checks += 1;
         let (worst, _) = max_overlap(&x, r, &grid_pairs(&x, r, 0.0));
         if !report.converged {
             break;
@@ -504,6 +515,7 @@ fn packing(n: usize, out: &Path) -> Result<(), CliError> {
         ("apgd", Method::Apgd, 1.0),
         ("mprgp", Method::Mprgp, 1.0),
         ("interior_point", Method::InteriorPoint, 1.0),
+        ("fire", Method::Fire, 1.0),
     ] {
         let o = relax_packing(&x0, &r, &m, method, factor, 1e-3 * mean_r, 100_000);
         let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));

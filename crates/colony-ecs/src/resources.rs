@@ -163,6 +163,23 @@ impl<V: Vector> ContactBuild<V> {
             .zip(radii.iter().zip(&self.radii))
             .any(|((x, xb), (r, rb))| (*x - *xb).length() + (r - rb).max(0.0) > 0.5 * skin)
     }
+
+    /// How far every grain may still move before [`stale`](Self::stale) could turn true: half
+    /// the skin less the largest move plus growth since the build (0 if the list is stale or
+    /// built for another grain count).
+    #[must_use]
+    pub fn allowance(&self, positions: &[V], radii: &[f64], skin: f64) -> f64 {
+        if positions.len() != self.positions.len() {
+            return 0.0;
+        }
+        let used = positions
+            .iter()
+            .zip(&self.positions)
+            .zip(radii.iter().zip(&self.radii))
+            .map(|((x, xb), (r, rb))| (*x - *xb).length() + (r - rb).max(0.0))
+            .fold(0.0, f64::max);
+        (0.5 * skin - used).max(0.0)
+    }
 }
 
 /// A viscous medium.

@@ -230,8 +230,11 @@ impl<V: Vector> Simulation<V> {
                     Solver::Apgd => Method::Apgd,
                     Solver::Mprgp => Method::Mprgp,
                     Solver::InteriorPoint => Method::InteriorPoint,
+                    Solver::Fire => Method::Fire,
                 },
                 warm_start: 1.0,
+                // Set per call from the candidate list's skin (`relax_overlaps`).
+                travel: f64::INFINITY,
             }));
         }
         if let Some(c) = &scenario.contact_force {

@@ -362,30 +362,48 @@ pub fn relax_overlaps<V: Vector>(
     b.displacements.clear();
     b.displacements.resize(b.positions.len(), V::ZERO);
     let start = audit.is_some().then(|| b.positions.clone());
+    // `Fire` stops where a grain could meet one outside the candidate list.
+    let skin = contact_params.skin();
+    let travel = |build: &ContactBuild<V>, x: &[V], r: &[f64]| {
+        if contact_params.grid {
+            build.allowance(x, r, skin)
+        } else {
+            f64::INFINITY
+        }
+    };
+    let first = RelaxParams {
+        travel: travel(&build, &b.positions, &b.radii),
+        ..params.0
+    };
     let mut report = b.relaxer.relax(
         &mut b.positions,
         &mut b.displacements,
         &b.radii,
         &b.masses,
         &contacts.0,
-        &params.0,
+        &first,
     );
-    // Grains that moved far enough to meet a grain outside the candidate list: rebuild and go on
-    // relaxing (the sweep cap counts over the whole step).
+    // Grains that moved far enough to meet a grain outside the candidate list (or, for `Fire`,
+    // reached the list's allowance): rebuild and go on relaxing (the sweep cap counts over the
+    // whole step).
     while contact_params.grid
-        && rebuild_if_stale(
+        && (report.outran
+            || build.stale(&b.positions, &b.radii, skin)
+            || contacts.0.grains() != b.positions.len())
+    {
+        rebuild(
             &contact_params,
             &mut contacts,
             &mut build,
             &b.positions,
             &b.radii,
-        )
-    {
+        );
         let left = params.0.max_iterations.saturating_sub(report.iterations);
         let done = report.iterations;
         let more = RelaxParams {
             max_iterations: left,
             warm_start: 0.0,
+            travel: travel(&build, &b.positions, &b.radii),
             ..params.0
         };
         report = b.relaxer.relax(

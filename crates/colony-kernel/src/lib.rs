@@ -13,12 +13,14 @@
 //! | [`dual`] | the least-displacement problem linearised, and its accelerated solvers |
 //! | [`multilevel`] | rigid-cluster coarse levels (experimental) |
 //! | [`interior_point`] | the same problem by interior-point steps, each a sparse Cholesky factorisation |
+//! | [`fire`] | the same relaxation by damped inertial motion (FIRE), for heavy overlaps |
 //! | [`forces`] | the linear spring-dashpot baseline |
 //! | [`integrate`] | explicit integrators |
 //! | [`reference`](mod@reference) | closed-form references |
 
 pub mod budding;
 pub mod dual;
+pub mod fire;
 pub mod forces;
 pub mod geometry;
 pub mod growth;

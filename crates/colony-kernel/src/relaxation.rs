@@ -14,6 +14,7 @@
 //! | `Multilevel` | as `Pgs`, plus rigid-cluster coarse levels ([`crate::multilevel`]) | as `Pgs` |
 //! | `Apgd`, `Mprgp` | all pairs at once, on the problem linearised at the call's start ([`crate::dual`]) | as `Pgs` |
 //! | `InteriorPoint` | the same problem, by sparse factorisations ([`crate::interior_point`]) | as `Pgs` |
+//! | `Fire` | all pairs at once, as forces on grains that keep a damped velocity ([`crate::fire`]) | the velocities, while a call stops at its travel allowance |
 //!
 //! A projection that only ever pushes reaches *a* non-overlapping state, not the least-displacement
 //! one: over-pushed grains stay apart. `Pgs` is projected Gauss–Seidel on the dual of
@@ -65,11 +66,15 @@ pub enum Method {
     /// factorisation, finished by an exact active-set solve ([`crate::interior_point`]); falls
     /// back to `Pgs` as `Mprgp` does.
     InteriorPoint,
+    /// Damped inertial motion in pseudo-time (FIRE) pushed by the pair projections
+    /// ([`crate::fire`]): for heavy overlaps; reaches a state without overlap near the
+    /// least-displacement one, not that state. Falls back to `Pgs` as `Mprgp` does.
+    Fire,
 }
 
 impl Method {
     /// Every method, in declaration order (for tests and benchmarks that cover them all).
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Jacobi,
         Method::JacobiAveraged,
         Method::GaussSeidel,
@@ -78,6 +83,7 @@ impl Method {
         Method::Apgd,
         Method::Mprgp,
         Method::InteriorPoint,
+        Method::Fire,
     ];
 }
 
@@ -103,6 +109,9 @@ pub struct RelaxParams {
     pub method: Method,
     /// `Pgs` only: the fraction of the last call's separations applied before the first sweep.
     pub warm_start: f64,
+    /// `Fire` only: stop once a grain has moved this far from where the call started (what is
+    /// left of the candidate list's skin criterion), reporting [`RelaxReport::outran`].
+    pub travel: f64,
 }
 
 impl RelaxParams {
@@ -115,6 +124,7 @@ impl RelaxParams {
             factor,
             method: Method::Jacobi,
             warm_start: 0.0,
+            travel: f64::INFINITY,
         }
     }
 }
@@ -135,6 +145,9 @@ pub struct RelaxReport {
     pub pair_visits: u64,
     /// Whether the tolerance was reached within `max_iterations`.
     pub converged: bool,
+    /// `Fire`: the call stopped because a grain moved farther than `RelaxParams::travel`; the
+    /// caller rebuilds the candidate list and calls again, and the motion continues.
+    pub outran: bool,
 }
 
 /// The mass-weighted shares `(m_j / M, m_i / M)` by which grains `i` and `j` of a pair move.
@@ -204,6 +217,8 @@ pub struct Relaxer<V> {
     mu_pairs: Vec<Pair>,
     /// `InteriorPoint`: the symbolic factorisation for the last pair list.
     factorisation: Option<crate::interior_point::Cache>,
+    /// `Fire`: the motion a call stopped at its allowance leaves to the next, and buffers.
+    fire: crate::fire::Fire<V>,
 }
 
 impl<V: Vector> Relaxer<V> {
@@ -216,6 +231,7 @@ impl<V: Vector> Relaxer<V> {
             mu: Vec::new(),
             mu_pairs: Vec::new(),
             factorisation: None,
+            fire: crate::fire::Fire::new(),
         }
     }
 
@@ -223,6 +239,7 @@ impl<V: Vector> Relaxer<V> {
     pub fn reset(&mut self) {
         self.mu.clear();
         self.mu_pairs.clear();
+        self.fire.stop();
     }
 
     /// Restores the warm-start memory (from a checkpoint): `mu[k]` belongs to `pairs[k]`.
@@ -241,6 +258,7 @@ impl<V: Vector> Relaxer<V> {
     /// # Panics
     /// Panics if a remembered pair names a grain `>= new_index.len()`.
     pub fn renumber(&mut self, new_index: &[u32]) {
+        self.fire.stop();
         let mut renamed: Vec<(Pair, f64)> = self
             .mu_pairs
             .iter()
@@ -290,7 +308,7 @@ impl<V: Vector> Relaxer<V> {
             Method::GaussSeidel | Method::Pgs => {
                 self.relax_coloured(positions, displacements, radii, masses, contacts, params)
             }
-            Method::Mprgp | Method::InteriorPoint if !dual::scalable(masses) => {
+            Method::Mprgp | Method::InteriorPoint | Method::Fire if !dual::scalable(masses) => {
                 let pgs = RelaxParams {
                     method: Method::Pgs,
                     ..*params
@@ -303,6 +321,15 @@ impl<V: Vector> Relaxer<V> {
             Method::Multilevel => {
                 self.relax_multilevel(positions, displacements, radii, masses, contacts, params)
             }
+            Method::Fire => crate::fire::relax(
+                &mut self.fire,
+                positions,
+                displacements,
+                radii,
+                masses,
+                contacts,
+                params,
+            ),
         }
     }
 
@@ -389,6 +416,7 @@ impl<V: Vector> Relaxer<V> {
                     max_held_gap: 0.0,
                     pair_visits: u64::from(iterations) * pairs.len() as u64,
                     converged: worst <= params.tolerance,
+                    outran: false,
                 };
             }
             self.apply(positions, displacements, contacts, averaged);
@@ -559,6 +587,7 @@ impl<V: Vector> Relaxer<V> {
                     max_held_gap: solve.max_held_gap,
                     pair_visits: visits,
                     converged,
+                    outran: false,
                 };
             }
         }
@@ -678,6 +707,7 @@ impl<V: Vector> Relaxer<V> {
                     max_held_gap: held,
                     pair_visits: u64::from(iterations) * pairs.len() as u64,
                     converged: done,
+                    outran: false,
                 };
             }
             pass(&sweep);
@@ -746,7 +776,7 @@ fn measure_coloured<V: Vector>(
 
 /// Associative, commutative choice of the larger overlap, lower index on ties: any reduction
 /// tree gives the same answer.
-fn pick_worst(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
+pub(crate) fn pick_worst(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
     if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
         a
     } else {

@@ -326,6 +326,11 @@ pub enum Solver {
     /// factorisation, finished by an exact active-set solve: its step count grows only slowly
     /// with the colony.
     InteriorPoint,
+    /// Damped inertial motion in pseudo-time (FIRE) pushed by the pair projections, `factor`
+    /// the largest pseudo-time step: for heavy overlaps (a dense packing), where it needs a few
+    /// hundred iterations; it reaches a state without overlap near the least-displacement one,
+    /// not that state.
+    Fire,
 }
 
 /// The implicit overlap relaxation.
