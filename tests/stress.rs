@@ -135,7 +135,7 @@ fn every_stress_scene_has_its_documented_outcome() {
             }
         }
     }
-    assert_eq!(seen, 12, "a stress scene without an expected outcome");
+    assert_eq!(seen, 13, "a stress scene without an expected outcome");
 }
 
 fn check(name: &str, s: &Value, grains: &[Value]) {
@@ -170,6 +170,28 @@ fn check(name: &str, s: &Value, grains: &[Value]) {
             assert!(x(0, 0).abs() < 1e-15, "heavy grain moved by {}", x(0, 0));
         }
         "zero_and_huge" => assert!(overlap <= 1e-6, "overlap {overlap}"),
+        "dense_packing" => {
+            // Heavy overlaps relaxed by `fire`, whose grains travel several skins in the step.
+            // The list is rebuilt wherever a grain used up its allowance and the motion goes
+            // on: 125 iterations. Restarted from rest after each rebuild instead (a throwaway
+            // change), it took about six times as many. The overlap is checked over every pair, not the
+            // summary's candidate list.
+            assert_eq!(grains.len(), 300);
+            let iterations = s["relaxation_iterations"].as_u64().unwrap();
+            assert!(iterations <= 200, "{iterations} iterations");
+            let p: Vec<[f64; 3]> = (0..grains.len())
+                .map(|k| [x(k, 0), x(k, 1), grains[k]["radius"].as_f64().unwrap()])
+                .collect();
+            let mut worst: f64 = 0.0;
+            for a in 0..p.len() {
+                for b in a + 1..p.len() {
+                    let d = (p[a][0] - p[b][0]).hypot(p[a][1] - p[b][1]);
+                    worst = worst.max(p[a][2] + p[b][2] - d);
+                }
+            }
+            assert!(worst <= 1e-3, "overlap over all pairs {worst}");
+            assert!(overlap <= 1e-3, "overlap {overlap}");
+        }
         "t_end_before_dt" => {
             assert_eq!(s["steps"], 1);
             assert_eq!(s["time"], 0.1);
