@@ -402,4 +402,42 @@ mod tests {
         );
         assert_eq!(x, z);
     }
+
+    #[test]
+    fn spheres_relax_too_with_momentum_conserved() {
+        use crate::DVec3;
+        // 216 spheres of radius 0.5 on a cubic lattice squeezed to a spacing of 0.8.
+        let x0: Vec<DVec3> = (0..216)
+            .map(|k| {
+                let (a, b, c) = (k % 6, (k / 6) % 6, k / 36);
+                DVec3::new(f64::from(a), f64::from(b), f64::from(c)) * 0.8
+                    + DVec3::new(0.01 * f64::from(k % 7), 0.0, 0.01 * f64::from(k % 5))
+            })
+            .collect();
+        let r: Vec<f64> = (0..216).map(|k| 0.4 + 0.002 * f64::from(k % 50)).collect();
+        let m: Vec<f64> = r
+            .iter()
+            .map(|&r| crate::ball_mass::<DVec3>(r, 1.0))
+            .collect();
+        let contacts = ContactList::all_pairs(x0.len());
+        let (mut x, mut d) = (x0.clone(), vec![DVec3::ZERO; x0.len()]);
+        let report = Relaxer::new().relax(
+            &mut x,
+            &mut d,
+            &r,
+            &m,
+            &contacts,
+            &params(Method::Fire, f64::INFINITY),
+        );
+        assert!(report.converged, "{report:?}");
+        let (worst, _) = max_overlap(&x, &r, &contacts.pairs);
+        assert!(worst <= 1e-3, "largest overlap {worst}");
+        let p = momentum(&m, &d);
+        let scale: f64 = m.iter().zip(&d).map(|(m, d)| m * d.length()).sum();
+        assert!(scale > 1.0, "the lattice dilated");
+        assert!(
+            p.length() <= 1e-12 * scale,
+            "momentum {p:?} against {scale}"
+        );
+    }
 }
