@@ -90,12 +90,13 @@ pub struct Cache {
     /// The pairs the pattern was built for.
     pairs: Vec<Pair>,
     dim: usize,
-    pattern: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicCholesky<usize>,
-    /// Start of each column in the values array.
-    col_ptr: Vec<usize>,
+    /// `u32` indices (faer takes any index type): half the memory of `usize` for the pattern
+    /// and the symbolic factor; a problem too large for them has no cache, and the solve reports
+    /// failure (the relaxation then goes on with `apgd`).
+    pattern: SymbolicSparseColMat<u32>,
+    symbolic: SymbolicCholesky<u32>,
     /// Each pair's position among its first grain's pairs (that grain's off-diagonal block).
-    rank: Vec<usize>,
+    rank: Vec<u32>,
 }
 
 impl Cache {
@@ -103,29 +104,31 @@ impl Cache {
     /// `grains` grains of dimension `dim`, and its symbolic factorisation.
     fn new(grains: usize, dim: usize, pairs: &[Pair]) -> Option<Self> {
         // Pairs are sorted, so each grain's pairs as first member are consecutive.
-        let mut upper = vec![0usize; grains];
+        let mut upper = vec![0u32; grains];
         let mut rank = Vec::with_capacity(pairs.len());
         for &[i, _] in pairs {
             rank.push(upper[i as usize]);
             upper[i as usize] += 1;
         }
         let n = grains * dim;
+        let index = |k: usize| u32::try_from(k).ok();
+        index(n)?;
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
+        let mut row_idx: Vec<u32> = Vec::new();
         col_ptr.push(0);
         let mut first = 0;
         for a in 0..grains {
-            let neighbours = &pairs[first..first + upper[a]];
-            first += upper[a];
+            let neighbours = &pairs[first..first + upper[a] as usize];
+            first += upper[a] as usize;
             for q in 0..dim {
-                row_idx.extend((q..dim).map(|p| dim * a + p));
+                row_idx.extend((q..dim).map(|p| (dim * a + p) as u32));
                 for &[_, b] in neighbours {
-                    row_idx.extend((0..dim).map(|p| dim * b as usize + p));
+                    row_idx.extend((0..dim).map(|p| (dim * b as usize + p) as u32));
                 }
-                col_ptr.push(row_idx.len());
+                col_ptr.push(index(row_idx.len())?);
             }
         }
-        let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
+        let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         // Supernodal always: on colony graphs faer's automatic choice picks the simplicial
         // factorisation, measured 4× slower at 8192 grains and 12× at 10⁵.
         let params = CholeskySymbolicParams {
@@ -144,7 +147,6 @@ impl Cache {
             dim,
             pattern,
             symbolic,
-            col_ptr,
             rank,
         })
     }
@@ -158,7 +160,8 @@ impl Cache {
     ) -> Vec<f64> {
         let d = self.dim;
         let mut val = vec![0.0; self.pattern.row_idx().len()];
-        let diag = |a: usize, p: usize, q: usize| self.col_ptr[d * a + q] + (p - q);
+        let col_ptr = self.pattern.col_ptr();
+        let diag = |a: usize, p: usize, q: usize| col_ptr[d * a + q] as usize + (p - q);
         for (a, &m) in masses.iter().enumerate() {
             for q in 0..d {
                 val[diag(a, q, q)] = m;
@@ -176,7 +179,7 @@ impl Cache {
                     val[diag(i, r, q)] += v;
                     val[diag(j, r, q)] += v;
                 }
-                let base = self.col_ptr[d * i + q] + (d - q) + self.rank[p] * d;
+                let base = col_ptr[d * i + q] as usize + (d - q) + self.rank[p] as usize * d;
                 for r in 0..d {
                     val[base + r] -= k * n.component(r) * n.component(q);
                 }
@@ -270,7 +273,7 @@ impl<V: Vector> Problem<'_, '_, V> {
 
 /// A numeric factorisation, with the workspace its solves use.
 struct Factor<'c> {
-    symbolic: &'c SymbolicCholesky<usize>,
+    symbolic: &'c SymbolicCholesky<u32>,
     values: Vec<f64>,
     scratch: RefCell<MemBuffer>,
 }
@@ -791,8 +794,8 @@ mod tests {
         let col_ptr = cache.pattern.col_ptr();
         let row_idx = cache.pattern.row_idx();
         for c in 0..8 {
-            for e in col_ptr[c]..col_ptr[c + 1] {
-                let row = row_idx[e];
+            for e in col_ptr[c] as usize..col_ptr[c + 1] as usize {
+                let row = row_idx[e] as usize;
                 kv[row] += values[e] * v[c];
                 if row != c {
                     kv[c] += values[e] * v[row];
