@@ -36,9 +36,9 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::{ContactList, normal_and_distance};
+use crate::geometry::ContactList;
 use crate::math::Vector;
-use crate::relaxation::{RelaxParams, RelaxReport, shares};
+use crate::relaxation::{PairMove, RelaxParams, RelaxReport, gathered_move, pair_moves};
 
 /// The first step, as a fraction of `Δt_max`.
 pub const DT_START: f64 = 0.3;
@@ -70,8 +70,8 @@ pub(crate) struct Fire<V> {
     downhill: u32,
     /// Whether the last call stopped at its allowance (so the next one continues).
     live: bool,
-    /// `ξ_p n_p` of each pair.
-    pushes: Vec<V>,
+    /// `ξ_p n_p` of each pair, with its shares.
+    pushes: Vec<PairMove<V>>,
     /// `a_k` of each grain.
     accelerations: Vec<V>,
     /// Positions at the call's start (for the travel allowance).
@@ -130,32 +130,19 @@ pub(crate) fn relax<V: Vector>(
         *downhill = 0;
     }
     *live = false;
-    pushes.resize(pairs.len(), V::ZERO);
     accelerations.resize(n, V::ZERO);
     start.clear();
     start.extend_from_slice(positions);
     let mut iterations = 0;
     loop {
-        // Pair terms, and the largest overlap (first pair on ties).
-        let (worst, index) = pushes
-            .par_iter_mut()
-            .zip(pairs.par_iter())
-            .enumerate()
-            .with_min_len(MIN_PARALLEL_LEN)
-            .map(|(p, (push, &[i, j]))| {
-                let (i, j) = (i as usize, j as usize);
-                let (normal, dist) = normal_and_distance(positions[i], positions[j]);
-                let xi = (radii[i] + radii[j] - dist).max(0.0);
-                *push = normal * xi;
-                (xi, p)
-            })
-            .reduce(|| (0.0, usize::MAX), crate::relaxation::pick_worst);
+        // Pair terms (the full projections), and the largest overlap.
+        let (worst, index) = pair_moves(pushes, positions, radii, masses, pairs, 1.0);
         let converged = worst <= params.tolerance;
         if converged || iterations >= params.max_iterations {
             return RelaxReport {
                 iterations,
                 max_overlap: worst,
-                worst_pair: (worst > 0.0).then(|| pairs[index]),
+                worst_pair: index.map(|p| pairs[p]),
                 max_held_gap: 0.0,
                 pair_visits: u64::from(iterations) * pairs.len() as u64,
                 converged,
@@ -169,16 +156,7 @@ pub(crate) fn relax<V: Vector>(
             let mut sums = [0.0; 3];
             for (o, a) in acc.iter_mut().enumerate() {
                 let k = c * CHUNK + o;
-                let mut sum = V::ZERO;
-                for (p, first) in incidence.of(k) {
-                    let [i, j] = pairs[p as usize];
-                    let (si, sj) = shares(masses[i as usize], masses[j as usize]);
-                    if first {
-                        sum += pushed[p as usize] * si;
-                    } else {
-                        sum -= pushed[p as usize] * sj;
-                    }
-                }
+                let sum = gathered_move(pushed, incidence, k);
                 *a = sum;
                 let (m, v) = (masses[k], moving[k]);
                 sums[0] += m * sum.dot(v);

@@ -164,11 +164,69 @@ pub fn shares(mi: f64, mj: f64) -> (f64, f64) {
 }
 
 #[derive(Clone, Copy, Debug)]
-struct PairMove<V> {
+pub(crate) struct PairMove<V> {
     /// `α ξ n`: the full separation this sweep applies to the pair.
     separation: V,
     share_i: f64,
     share_j: f64,
+}
+
+/// Sets every pair's move `α ξ n` with its shares from the current positions, a slot per pair;
+/// returns the largest overlap and its pair (first on ties). `Jacobi`'s sweep and `Fire`'s
+/// pushes.
+pub(crate) fn pair_moves<V: Vector>(
+    moves: &mut Vec<PairMove<V>>,
+    positions: &[V],
+    radii: &[f64],
+    masses: &[f64],
+    pairs: &[Pair],
+    factor: f64,
+) -> (f64, Option<usize>) {
+    moves.resize(
+        pairs.len(),
+        PairMove {
+            separation: V::ZERO,
+            share_i: 0.0,
+            share_j: 0.0,
+        },
+    );
+    let (worst, index) = moves
+        .par_iter_mut()
+        .zip(pairs.par_iter())
+        .enumerate()
+        .with_min_len(MIN_PARALLEL_LEN)
+        .map(|(p, (mv, &[i, j]))| {
+            let (i, j) = (i as usize, j as usize);
+            let (n, dist) = normal_and_distance(positions[i], positions[j]);
+            let xi = (radii[i] + radii[j] - dist).max(0.0);
+            let (share_i, share_j) = shares(masses[i], masses[j]);
+            *mv = PairMove {
+                separation: n * (factor * xi),
+                share_i,
+                share_j,
+            };
+            (xi, p)
+        })
+        .reduce(|| (0.0, usize::MAX), pick_worst);
+    (worst, (worst > 0.0).then_some(index))
+}
+
+/// Grain `k`'s move: its shares of its pairs' moves, summed in incidence order.
+pub(crate) fn gathered_move<V: Vector>(
+    moves: &[PairMove<V>],
+    incidence: &crate::geometry::Incidence,
+    k: usize,
+) -> V {
+    let mut dx = V::ZERO;
+    for (p, first) in incidence.of(k) {
+        let mv = moves[p as usize];
+        if first {
+            dx += mv.separation * mv.share_i;
+        } else {
+            dx -= mv.separation * mv.share_j;
+        }
+    }
+    dx
 }
 
 /// Vectors shared by the tasks of one colour: each component is an `AtomicU64` holding `f64`
@@ -394,15 +452,6 @@ impl<V: Vector> Relaxer<V> {
         params: &RelaxParams,
     ) -> RelaxReport {
         let pairs = &contacts.pairs[..];
-        self.moves.clear();
-        self.moves.resize(
-            pairs.len(),
-            PairMove {
-                separation: V::ZERO,
-                share_i: 0.0,
-                share_j: 0.0,
-            },
-        );
         let averaged = params.method == Method::JacobiAveraged;
         let mut iterations = 0;
         loop {
@@ -433,26 +482,7 @@ impl<V: Vector> Relaxer<V> {
         pairs: &[Pair],
         factor: f64,
     ) -> (f64, Option<usize>) {
-        let (worst, index) = self
-            .moves
-            .par_iter_mut()
-            .zip(pairs.par_iter())
-            .enumerate()
-            .with_min_len(MIN_PARALLEL_LEN)
-            .map(|(p, (mv, &[i, j]))| {
-                let (i, j) = (i as usize, j as usize);
-                let (n, dist) = normal_and_distance(positions[i], positions[j]);
-                let xi = (radii[i] + radii[j] - dist).max(0.0);
-                let (share_i, share_j) = shares(masses[i], masses[j]);
-                *mv = PairMove {
-                    separation: n * (factor * xi),
-                    share_i,
-                    share_j,
-                };
-                (xi, p)
-            })
-            .reduce(|| (0.0, usize::MAX), pick_worst);
-        (worst, (worst > 0.0).then_some(index))
+        pair_moves(&mut self.moves, positions, radii, masses, pairs, factor)
     }
 
     /// Moves every grain by the sum of its pairs' shares, gathered in incidence order. If
@@ -498,15 +528,7 @@ impl<V: Vector> Relaxer<V> {
             .enumerate()
             .with_min_len(MIN_PARALLEL_LEN)
             .for_each(|(k, (x, d))| {
-                let mut dx = V::ZERO;
-                for (p, first) in incidence.of(k) {
-                    let mv = moves[p as usize];
-                    if first {
-                        dx += mv.separation * mv.share_i;
-                    } else {
-                        dx -= mv.separation * mv.share_j;
-                    }
-                }
+                let dx = gathered_move(moves, incidence, k);
                 *x += dx;
                 *d += dx;
             });
@@ -776,7 +798,7 @@ fn measure_coloured<V: Vector>(
 
 /// Associative, commutative choice of the larger overlap, lower index on ties: any reduction
 /// tree gives the same answer.
-pub(crate) fn pick_worst(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
+fn pick_worst(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
     if a.0 > b.0 || (a.0 == b.0 && a.1 < b.1) {
         a
     } else {
