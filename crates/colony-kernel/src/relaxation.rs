@@ -455,7 +455,14 @@ impl<V: Vector> Relaxer<V> {
         let averaged = params.method == Method::JacobiAveraged;
         let mut iterations = 0;
         loop {
-            let (worst, worst_index) = self.measure(positions, radii, masses, pairs, params.factor);
+            let (worst, worst_index) = pair_moves(
+                &mut self.moves,
+                positions,
+                radii,
+                masses,
+                pairs,
+                params.factor,
+            );
             let worst_pair = worst_index.map(|p| pairs[p]);
             if worst <= params.tolerance || iterations >= params.max_iterations {
                 return RelaxReport {
@@ -471,18 +478,6 @@ impl<V: Vector> Relaxer<V> {
             self.apply(positions, displacements, contacts, averaged);
             iterations += 1;
         }
-    }
-
-    /// Computes every pair's move from the current positions; returns the largest overlap.
-    fn measure(
-        &mut self,
-        positions: &[V],
-        radii: &[f64],
-        masses: &[f64],
-        pairs: &[Pair],
-        factor: f64,
-    ) -> (f64, Option<usize>) {
-        pair_moves(&mut self.moves, positions, radii, masses, pairs, factor)
     }
 
     /// Moves every grain by the sum of its pairs' shares, gathered in incidence order. If
