@@ -288,15 +288,20 @@ pub fn detect_contacts<V: Vector>(
     rebuild(&params, &mut contacts, &mut build, &b.positions, &b.radii);
 }
 
-/// Rebuilds the grid's candidate list if it may miss a contact; returns whether it did.
+/// Rebuilds the grid's candidate list if it may miss a contact, or if `forced` (a `Fire`
+/// relaxation stopped at the list's allowance); returns whether it did.
 pub fn rebuild_if_stale<V: Vector>(
     params: &ContactParams,
     contacts: &mut Contacts,
     build: &mut ContactBuild<V>,
     positions: &[V],
     radii: &[f64],
+    forced: bool,
 ) -> bool {
-    if !build.stale(positions, radii, params.skin()) && contacts.0.grains() == positions.len() {
+    if !forced
+        && !build.stale(positions, radii, params.skin())
+        && contacts.0.grains() == positions.len()
+    {
         return false;
     }
     rebuild(params, contacts, build, positions, radii);
@@ -387,17 +392,15 @@ pub fn relax_overlaps<V: Vector>(
     // reached the list's allowance): rebuild and go on relaxing (the sweep cap counts over the
     // whole step).
     while contact_params.grid
-        && (report.outran
-            || build.stale(&b.positions, &b.radii, skin)
-            || contacts.0.grains() != b.positions.len())
-    {
-        rebuild(
+        && rebuild_if_stale(
             &contact_params,
             &mut contacts,
             &mut build,
             &b.positions,
             &b.radii,
-        );
+            report.outran,
+        )
+    {
         let left = params.0.max_iterations.saturating_sub(report.iterations);
         let done = report.iterations;
         let more = RelaxParams {
