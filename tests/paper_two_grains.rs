@@ -212,7 +212,7 @@ fn every_solver_reproduces_the_seed_and_pgs_warm_starts_steady_growth() {
         finals.push(t.rows.last().unwrap().tracked[0].position[0]);
     }
     // Each stops once overlaps are under the tolerance (1e-10), so they agree to it; all but
-    // FIRE, whose inertia carries the pair a little past contact: a gap, here under 1e-9.
+    // FIRE, whose inertia carries the pair a little past contact.
     let fire = finals.pop().unwrap();
     assert!(
         finals.iter().all(|x| (x - finals[0]).abs() < 1e-10),
