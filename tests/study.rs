@@ -200,3 +200,37 @@ fn a_solver_study_reports_the_distance_from_least_displacement_and_packing_fract
     let md = fs::read_to_string(out.join("study.md")).unwrap();
     assert!(md.contains("from least displacement"), "{md}");
 }
+
+#[test]
+fn a_colony_study_without_fine_runs_reads_the_packing_fraction() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = repo("scenarios/colony_small_2d.json");
+    let dts = "time.dt=0.0625,0.03125,0.015625";
+    let run = |extra: &[&str], out: &str| {
+        let mut args = vec!["study", scen.to_str().unwrap(), "--vary", dts, "--out", out];
+        args.extend_from_slice(extra);
+        let o = colony(tmp.path(), &args, None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        fs::read_to_string(tmp.path().join(out).join("study.csv")).unwrap()
+    };
+    // The packing fraction (second-to-last column) is the same with and without the fine runs;
+    // only the error and its reference go.
+    let column = |csv: &str, back: usize| -> Vec<String> {
+        csv.lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                f[f.len() - back].to_string()
+            })
+            .collect()
+    };
+    let with = run(&[], "with");
+    let without = run(&["--no-fine-run"], "without");
+    assert_eq!(column(&with, 2), column(&without, 2));
+    assert!(column(&with, 7).iter().all(|r| r == "fine_run"), "{with}");
+    assert!(column(&without, 7).iter().all(|r| r == "none"), "{without}");
+    assert!(column(&without, 8).iter().all(|e| e == "NaN"), "{without}");
+    let md = fs::read_to_string(tmp.path().join("without/study.md")).unwrap();
+    assert!(md.contains("## Packing fraction against dt"), "{md}");
+    assert!(tmp.path().join("without/work_precision.png").is_file());
+}

@@ -127,6 +127,11 @@ pub enum Command {
         /// Join the study.csv of these part directories instead of running.
         #[arg(long, num_args = 1..)]
         merge: Vec<PathBuf>,
+        /// Skip the run at a quarter of `dt` that a scene without a closed form is compared
+        /// with (its error is then NaN). For colonies, whose configuration does not converge
+        /// pathwise: their study reads the packing fraction's convergence instead.
+        #[arg(long)]
+        no_fine_run: bool,
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
@@ -264,6 +269,7 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             vary,
             shard,
             merge,
+            no_fine_run,
             out,
         } => {
             if !merge.is_empty() {
@@ -272,7 +278,7 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
                 let scenario = scenario.as_ref().ok_or_else(|| {
                     CliError::Input("colony study: give a SCENARIO or --merge DIR…".into())
                 })?;
-                study::study(scenario, vary, *shard, out)?;
+                study::study(scenario, vary, *shard, !*no_fine_run, out)?;
             }
             println!("wrote {}", out.display());
             Ok(())

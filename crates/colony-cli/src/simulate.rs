@@ -161,9 +161,53 @@ pub fn fitted_order(points: &[(f64, f64)]) -> f64 {
     sxy / sxx
 }
 
+/// A quantity's limit as `dt → 0`, extrapolated from its values at three step sizes in a
+/// constant ratio (Richardson; Roache's grid-convergence procedure).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Extrapolation {
+    /// The observed order `p` of `v(dt) = v₀ + C dt^p`.
+    pub order: f64,
+    /// The extrapolated `v₀`.
+    pub limit: f64,
+}
+
+/// Fits `v(dt) = v₀ + C dt^p` through the three smallest step sizes of `points` (`(dt, v)`),
+/// which must shrink by one constant ratio: `p = ln(d₁ / d₂) / ln r` from the differences
+/// `d₁ = v(r² h) − v(r h)` and `d₂ = v(r h) − v(h)`, and `v₀ = v(h) − d₂ / (rᵖ − 1)`.
+///
+/// `None` with fewer than three points, a ratio that is not constant, or differences that do
+/// not shrink with one sign (the values are not converging monotonically, so no order is
+/// observed).
+#[must_use]
+pub fn richardson(points: &[(f64, f64)]) -> Option<Extrapolation> {
+    let mut p: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(h, v)| *h > 0.0 && v.is_finite())
+        .collect();
+    if p.len() < 3 {
+        return None;
+    }
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let [(h, v), (h1, v1), (h2, v2)] = [p[0], p[1], p[2]];
+    let r = h1 / h;
+    if r <= 1.0 || ((h2 / h1) - r).abs() > 1e-9 * r {
+        return None;
+    }
+    let (d1, d2) = (v2 - v1, v1 - v);
+    if d1 == 0.0 || d2 == 0.0 || d1.signum() != d2.signum() || d2.abs() >= d1.abs() {
+        return None;
+    }
+    let order = (d1 / d2).ln() / r.ln();
+    Some(Extrapolation {
+        order,
+        limit: v - d2 / (r.powf(order) - 1.0),
+    })
+}
+
 #[cfg(test)]
 mod tests {
-    use super::fitted_order;
+    use super::{Extrapolation, fitted_order, richardson};
 
     #[test]
     fn fitted_order_recovers_a_power_law() {
@@ -172,5 +216,33 @@ mod tests {
             .map(|&h: &f64| (h, 3.0 * h * h))
             .collect();
         assert!((fitted_order(&pts) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn richardson_recovers_the_order_and_limit_of_a_power_law() {
+        // A quantity rising to 0.86 like dt^0.6, sampled at four halvings (the coarsest is
+        // not used).
+        let pts: Vec<(f64, f64)> = [0.25, 0.125, 0.0625, 0.03125]
+            .iter()
+            .map(|&h: &f64| (h, 0.86 - 0.3 * h.powf(0.6)))
+            .collect();
+        let Some(Extrapolation { order, limit }) = richardson(&pts) else {
+            panic!("no extrapolation");
+        };
+        assert!((order - 0.6).abs() < 1e-9, "order {order}");
+        assert!((limit - 0.86).abs() < 1e-12, "limit {limit}");
+    }
+
+    #[test]
+    fn richardson_declines_what_it_cannot_extrapolate() {
+        let law = |h: f64| 1.0 + h;
+        // Two points; a ratio that changes; differences that grow; differences of both signs.
+        assert_eq!(richardson(&[(0.1, law(0.1)), (0.2, law(0.2))]), None);
+        assert_eq!(
+            richardson(&[(0.1, law(0.1)), (0.2, law(0.2)), (0.3, law(0.3))]),
+            None
+        );
+        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.15)]), None);
+        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.0)]), None);
     }
 }

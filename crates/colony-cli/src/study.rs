@@ -18,7 +18,7 @@ use serde_json::Value;
 use crate::CliError;
 use crate::output::write_atomic;
 use crate::plot::{self, Curve, Legend, Mark, PALETTE, Panel};
-use crate::simulate::{fitted_order, simulate};
+use crate::simulate::{fitted_order, richardson, simulate};
 
 /// One `--vary`: a JSON path and its values.
 #[derive(Clone, Debug, PartialEq)]
@@ -123,7 +123,7 @@ pub struct StudyRow {
     pub wall_time_s: f64,
     /// Largest position error over grains.
     pub error: f64,
-    /// `closed_form` or `fine_run`.
+    /// `closed_form`, `fine_run`, or `none` (no fine run asked for).
     pub reference: String,
     /// Largest overlap at the end.
     pub max_overlap: f64,
@@ -172,7 +172,9 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Runs the study (or one shard of it) and writes `study.csv`, `study.md` and
-/// `work_precision.png` into `out`.
+/// `work_precision.png` into `out`. A scene without a closed form is compared with a run at a
+/// quarter of its `dt`, unless `fine_run` is false (then its error is NaN: a colony's
+/// configuration does not converge pathwise, and its study reads the packing fraction instead).
 ///
 /// # Errors
 /// [`CliError::Input`] for a bad scenario or variation, [`CliError::Physical`] if a run fails.
@@ -180,6 +182,7 @@ pub fn study(
     scenario: &Path,
     vary: &[Vary],
     shard: Option<Shard>,
+    fine_run: bool,
     out: &Path,
 ) -> Result<(), CliError> {
     let text = std::fs::read_to_string(scenario).map_err(|e| {
@@ -241,6 +244,7 @@ pub fn study(
                     .max(distance(&positions[&(case.bud as u64)], &b));
                 (e, "closed_form")
             }
+            None if !fine_run => (f64::NAN, "none"),
             None => {
                 let mut fine = s.clone();
                 fine.time.dt /= 4.0;
@@ -353,52 +357,112 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
         .expect("write");
     }
     md.push_str("\n## Fitted order of the error in dt\n\n| variant | order |\n|---|---|\n");
+    let orders: Vec<f64> = groups
+        .values()
+        .map(|group| {
+            let points: Vec<(f64, f64)> = group.iter().map(|r| (r.dt, r.error)).collect();
+            if points.len() >= 2 {
+                fitted_order(&points)
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    for (name, order) in groups.keys().zip(&orders) {
+        writeln!(md, "| {name} | {order:.3} |").expect("write");
+    }
+    if dt_column.is_some() {
+        md.push_str(
+            "\n## Packing fraction against dt\n\nRichardson extrapolation through the three \
+             smallest dt of each variant, `φ(dt) = φ₀ + C dtᵖ` (— where they do not converge \
+             monotonically):\n\n| variant | observed order | φ₀ (dt → 0) | φ at the smallest \
+             dt | φ₀ − φ |\n|---|---|---|---|---|\n",
+        );
+        for (name, group) in &groups {
+            let points: Vec<(f64, f64)> =
+                group.iter().map(|r| (r.dt, r.packing_fraction)).collect();
+            let finest = points
+                .iter()
+                .copied()
+                .filter(|p| p.1.is_finite())
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            match (richardson(&points), finest) {
+                (Some(e), Some((_, phi))) => writeln!(
+                    md,
+                    "| {name} | {:.2} | {:.4} | {phi:.4} | {:.4} |",
+                    e.order,
+                    e.limit,
+                    e.limit - phi
+                ),
+                _ => writeln!(md, "| {name} | — | — | — | — |"),
+            }
+            .expect("write");
+        }
+    }
+    write_atomic(&out.join("study.md"), md.as_bytes())?;
+    // Without any finite error (no closed form, no fine run), the panels show the packing
+    // fraction instead.
+    let by_error = rows.iter().any(|r| r.error.is_finite());
+    // The legends go where the curves are not: a colony's packing fraction rises with the
+    // wall time and falls with dt.
+    let (y_label, log_y, legends) = if by_error {
+        ("error", true, [Legend::UpperRight, Legend::LowerRight])
+    } else {
+        (
+            "packing fraction",
+            false,
+            [Legend::LowerRight, Legend::UpperRight],
+        )
+    };
+    let y = |r: &StudyRow| {
+        if by_error {
+            r.error
+        } else {
+            r.packing_fraction
+        }
+    };
     let mut wp = Vec::new();
     let mut ed = Vec::new();
-    for (k, (name, group)) in groups.iter().enumerate() {
-        let points: Vec<(f64, f64)> = group.iter().map(|r| (r.dt, r.error)).collect();
-        let order = if points.len() >= 2 {
-            fitted_order(&points)
-        } else {
-            f64::NAN
-        };
-        writeln!(md, "| {name} | {order:.3} |").expect("write");
+    for (k, ((name, group), order)) in groups.iter().zip(&orders).enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         wp.push(Curve::new(
             name.clone(),
             group
                 .iter()
-                .map(|r| (r.wall_time_s.max(1e-9), r.error))
+                .map(|r| (r.wall_time_s.max(1e-9), y(r)))
                 .collect(),
             color,
             Mark::Circles,
         ));
         ed.push(Curve::new(
-            format!("{name} (order {order:.2})"),
-            points,
+            if by_error {
+                format!("{name} (order {order:.2})")
+            } else {
+                name.clone()
+            },
+            group.iter().map(|r| (r.dt, y(r))).collect(),
             color,
             Mark::Circles,
         ));
     }
-    write_atomic(&out.join("study.md"), md.as_bytes())?;
     let panels = [
         Panel {
-            title: "error against wall time".into(),
+            title: format!("{y_label} against wall time"),
             x_label: "wall time (s)".into(),
-            y_label: "error".into(),
+            y_label: y_label.into(),
             curves: wp,
             log_x: true,
-            log_y: true,
-            legend: Legend::UpperRight,
+            log_y,
+            legend: legends[0],
         },
         Panel {
-            title: "error against dt".into(),
+            title: format!("{y_label} against dt"),
             x_label: "dt".into(),
-            y_label: "error".into(),
+            y_label: y_label.into(),
             curves: ed,
             log_x: true,
-            log_y: true,
-            legend: Legend::LowerRight,
+            log_y,
+            legend: legends[1],
         },
     ];
     let png = out.join("work_precision.png");
