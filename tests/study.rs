@@ -70,7 +70,8 @@ fn the_study_fits_order_one_and_two_for_the_two_weightings_in_2d_and_3d() {
         let md = fs::read_to_string(out.join("study.md")).unwrap();
         assert!(
             md.contains("closed_form")
-                && md.contains("| relaxation.mass_weighting=\"midpoint\" | 2.0"),
+                && md.contains("| relaxation.mass_weighting=\"midpoint\" | 2.0")
+                && !md.contains("Packing fraction against dt"),
             "{md}"
         );
         assert!(out.join("work_precision.png").is_file());
@@ -231,6 +232,9 @@ fn a_colony_study_without_fine_runs_reads_the_packing_fraction() {
     assert!(column(&without, 7).iter().all(|r| r == "none"), "{without}");
     assert!(column(&without, 8).iter().all(|e| e == "NaN"), "{without}");
     let md = fs::read_to_string(tmp.path().join("without/study.md")).unwrap();
-    assert!(md.contains("## Packing fraction against dt"), "{md}");
+    assert!(
+        md.contains("## Packing fraction against dt") && !md.contains("order of the error"),
+        "{md}"
+    );
     assert!(tmp.path().join("without/work_precision.png").is_file());
 }

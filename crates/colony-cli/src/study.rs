@@ -356,7 +356,9 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
         )
         .expect("write");
     }
-    md.push_str("\n## Fitted order of the error in dt\n\n| variant | order |\n|---|---|\n");
+    // Without any finite error (no closed form, no fine run), the order table is left out and
+    // the panels show the packing fraction instead.
+    let by_error = rows.iter().any(|r| r.error.is_finite());
     let orders: Vec<f64> = groups
         .values()
         .map(|group| {
@@ -368,10 +370,14 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
             }
         })
         .collect();
-    for (name, order) in groups.keys().zip(&orders) {
-        writeln!(md, "| {name} | {order:.3} |").expect("write");
+    if by_error {
+        md.push_str("\n## Fitted order of the error in dt\n\n| variant | order |\n|---|---|\n");
+        for (name, order) in groups.keys().zip(&orders) {
+            writeln!(md, "| {name} | {order:.3} |").expect("write");
+        }
     }
-    if dt_column.is_some() {
+    // A statistic of many grains, for scenes without a closed form.
+    if dt_column.is_some() && rows.iter().any(|r| r.reference != "closed_form") {
         md.push_str(
             "\n## Packing fraction against dt\n\nRichardson extrapolation through the three \
              smallest dt of each variant, `φ(dt) = φ₀ + C dtᵖ` (— where they do not converge \
@@ -400,9 +406,6 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
         }
     }
     write_atomic(&out.join("study.md"), md.as_bytes())?;
-    // Without any finite error (no closed form, no fine run), the panels show the packing
-    // fraction instead.
-    let by_error = rows.iter().any(|r| r.error.is_finite());
     // The legends go where the curves are not: a colony's packing fraction rises with the
     // wall time and falls with dt.
     let (y_label, log_y, legends) = if by_error {
