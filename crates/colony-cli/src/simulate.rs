@@ -169,6 +169,8 @@ pub struct Extrapolation {
     pub order: f64,
     /// The extrapolated `v₀`.
     pub limit: f64,
+    /// The value at the smallest step, `v(h)`.
+    pub finest: f64,
 }
 
 /// Fits `v(dt) = v₀ + C dt^p` through the three smallest step sizes of `points` (`(dt, v)`),
@@ -202,6 +204,7 @@ pub fn richardson(points: &[(f64, f64)]) -> Option<Extrapolation> {
     Some(Extrapolation {
         order,
         limit: v - d2 / (r.powf(order) - 1.0),
+        finest: v,
     })
 }
 
@@ -226,11 +229,17 @@ mod tests {
             .iter()
             .map(|&h: &f64| (h, 0.86 - 0.3 * h.powf(0.6)))
             .collect();
-        let Some(Extrapolation { order, limit }) = richardson(&pts) else {
+        let Some(Extrapolation {
+            order,
+            limit,
+            finest,
+        }) = richardson(&pts)
+        else {
             panic!("no extrapolation");
         };
         assert!((order - 0.6).abs() < 1e-9, "order {order}");
         assert!((limit - 0.86).abs() < 1e-12, "limit {limit}");
+        assert_eq!(finest, pts[3].1);
     }
 
     #[test]

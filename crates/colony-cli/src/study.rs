@@ -387,20 +387,16 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
         for (name, group) in &groups {
             let points: Vec<(f64, f64)> =
                 group.iter().map(|r| (r.dt, r.packing_fraction)).collect();
-            let finest = points
-                .iter()
-                .copied()
-                .filter(|p| p.1.is_finite())
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-            match (richardson(&points), finest) {
-                (Some(e), Some((_, phi))) => writeln!(
+            match richardson(&points) {
+                Some(e) => writeln!(
                     md,
-                    "| {name} | {:.2} | {:.4} | {phi:.4} | {:.4} |",
+                    "| {name} | {:.2} | {:.4} | {:.4} | {:.4} |",
                     e.order,
                     e.limit,
-                    e.limit - phi
+                    e.finest,
+                    e.limit - e.finest
                 ),
-                _ => writeln!(md, "| {name} | — | — | — | — |"),
+                None => writeln!(md, "| {name} | — | — | — | — |"),
             }
             .expect("write");
         }
