@@ -223,3 +223,27 @@ fn lineage_is_kept() {
         assert_eq!(g.growth.unwrap().birth_time, born);
     }
 }
+
+/// A checkpoint whose ids could overflow the next bud's (or repeat an id) is refused, not run.
+#[test]
+fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
+    let s = scenario("colony_small_2d.json");
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let good = sim.checkpoint(&s, 0);
+    assert!(Simulation::<DVec2>::resume(&good).is_ok());
+    let mut bad = good.clone();
+    bad.grains[1].id = u64::MAX;
+    let Err(e) = Simulation::<DVec2>::resume(&bad) else {
+        panic!("a grain id of 2^64 - 1 resumed");
+    };
+    assert!(e.to_string().contains("grains[1]"), "{e}");
+    let mut bad = good.clone();
+    bad.next_id = bad.grains.iter().map(|g| g.id).max().unwrap();
+    assert!(Simulation::<DVec2>::resume(&bad).is_err());
+    let mut bad = good;
+    bad.grains[0].parent = Some(1 << 60);
+    assert!(Simulation::<DVec2>::resume(&bad).is_err());
+}

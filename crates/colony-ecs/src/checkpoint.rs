@@ -186,6 +186,23 @@ impl<V: Vector> Simulation<V> {
                 cp.format
             )));
         }
+        // Ids below 2^53 (what a run can write), and the next bud's above them all.
+        let limit = 1u64 << 53;
+        for (k, g) in cp.grains.iter().enumerate() {
+            if g.id >= limit || g.id >= cp.next_id || g.parent.is_some_and(|p| p >= limit) {
+                return Err(SetupError(format!(
+                    "checkpoint: grains[{k}]: id {} (mother {:?}) is not below both 2^53 and the \
+                     next id, {}",
+                    g.id, g.parent, cp.next_id
+                )));
+            }
+        }
+        if cp.next_id >= limit {
+            return Err(SetupError(format!(
+                "checkpoint: next_id {} is not below 2^53",
+                cp.next_id
+            )));
+        }
         let mut sim = Self::new(&cp.scenario)?;
         let _ = sim.drain_series();
         let forces = sim.plan().contact_force;

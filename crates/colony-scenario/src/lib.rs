@@ -30,7 +30,7 @@ pub mod locate;
 mod reference;
 mod validate;
 
-pub use validate::{MAX_GRAINS, MAX_STEPS};
+pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS};
 
 pub use reference::TwoGrainCase;
 
@@ -97,7 +97,8 @@ pub struct TimeSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GrainSpec {
-    /// Identifier, unique in the scenario; default: the grain's index in `grains`.
+    /// Identifier, unique in the scenario, at most [`MAX_GRAIN_ID`]; default: the grain's index
+    /// in `grains`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub id: Option<u64>,
     /// Centre, `dimension` components. Required.
@@ -113,7 +114,7 @@ pub struct GrainSpec {
     /// Growth law; absent: the grain keeps its radius.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub growth: Option<GrowthSpec>,
-    /// Lineage: the id of the mother grain; default none.
+    /// Lineage: the id of the mother grain (at most [`MAX_GRAIN_ID`]); default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parent: Option<u64>,
     /// Lineage: generations since the founders; default 0.

@@ -178,6 +178,30 @@ fn duplicate_ids_are_rejected() {
 }
 
 #[test]
+fn ids_past_two_to_the_53_are_rejected() {
+    // 2^64 - 1 once overflowed the next bud's id.
+    for id in ["18446744073709551615", "4503599627370497"] {
+        let text = PAPER.replace(
+            "{ \"position\": [1.1",
+            &format!("{{ \"id\": {id}, \"position\": [1.1"),
+        );
+        let e = err(&text);
+        assert_eq!(e.path, "grains[1].id", "{e}");
+        assert!(e.message.contains(id), "{e}");
+        let text = PAPER.replace(
+            "{ \"position\": [1.1",
+            &format!("{{ \"parent\": {id}, \"position\": [1.1"),
+        );
+        assert_eq!(err(&text).path, "grains[1].parent");
+    }
+    let top = PAPER.replace(
+        "{ \"position\": [1.1",
+        "{ \"id\": 4503599627370496, \"position\": [1.1",
+    );
+    assert!(Scenario::from_json(&top, "s.json").is_ok());
+}
+
+#[test]
 fn relaxation_ranges_are_checked() {
     let e = err(&PAPER.replace("\"factor\": 1.0", "\"factor\": 2.5"));
     assert_eq!(e.path, "relaxation.factor");

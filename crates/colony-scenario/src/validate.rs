@@ -10,6 +10,10 @@ type Check = Result<(), (String, String)>;
 pub const MAX_STEPS: u64 = 1_000_000_000;
 /// The most grains a scenario may ask for (founders plus every bud it could make).
 pub const MAX_GRAINS: u64 = 100_000_000;
+/// The largest grain id (and mother id) a scenario may give, `2⁵²`. Buds take the ids after
+/// the largest one, at most [`MAX_GRAINS`] of them, so every id a run writes stays below `2⁵³`:
+/// an integer every JSON reader holds exactly (as a double), and no overflow.
+pub const MAX_GRAIN_ID: u64 = 1 << 52;
 
 fn fail(path: impl Into<String>, message: impl Into<String>) -> Check {
     Err((path.into(), message.into()))
@@ -105,6 +109,21 @@ impl Scenario {
         let mut seen = HashSet::new();
         for (k, (g, id)) in self.grains.iter().zip(self.grain_ids()).enumerate() {
             let at = format!("grains[{k}]");
+            if id > MAX_GRAIN_ID {
+                return fail(
+                    format!("{at}.id"),
+                    format!(
+                        "an id must be at most 2^52 = {MAX_GRAIN_ID} (so that every bud's id \
+                         stays an integer any JSON reader holds exactly), found {id}"
+                    ),
+                );
+            }
+            if let Some(p) = g.parent.filter(|&p| p > MAX_GRAIN_ID) {
+                return fail(
+                    format!("{at}.parent"),
+                    format!("a mother's id must be at most 2^52 = {MAX_GRAIN_ID}, found {p}"),
+                );
+            }
             if !seen.insert(id) {
                 return fail(
                     format!("{at}.id"),
