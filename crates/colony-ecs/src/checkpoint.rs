@@ -126,9 +126,9 @@ impl<V: Vector> Simulation<V> {
                 let lineage = w.get::<Lineage>(e).expect("grain");
                 GrainRecord {
                     id: w.get::<GrainId>(e).expect("grain").0,
-                    parent: lineage.parent,
-                    generation: lineage.generation,
-                    birth_time: lineage.birth_time,
+                    parent: lineage.parent(),
+                    generation: lineage.generation(),
+                    birth_time: lineage.birth_time(),
                     position: w.get::<Position<V>>(e).expect("grain").0.to_vec(),
                     velocity: w.get::<Velocity<V>>(e).expect("grain").0.to_vec(),
                     induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0.to_vec(),
@@ -216,11 +216,7 @@ impl<V: Vector> Simulation<V> {
             let mut e = world.spawn((
                 Grain,
                 GrainId(g.id),
-                Lineage {
-                    parent: g.parent,
-                    generation: g.generation,
-                    birth_time: g.birth_time,
-                },
+                Lineage::new(g.parent, g.generation, g.birth_time),
                 Position(vec_of::<V>(&g.position, "a position")?),
                 Velocity(vec_of::<V>(&g.velocity, "a velocity")?),
                 InducedVelocity(vec_of::<V>(&g.induced_velocity, "an induced velocity")?),

@@ -14,15 +14,66 @@ pub struct Grain;
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct GrainId(pub u64);
 
-/// Where the grain came from.
-#[derive(Component, Clone, Copy, Debug, PartialEq)]
+/// Where the grain came from: the mother's id and the birth time as a bud (both absent for a
+/// founder), and the generations since the founders.
+///
+/// Stored without `Option`s, as 24 bytes rather than 40 (16 MB at 10⁶ grains): a founder's
+/// mother is `u64::MAX` (ids are at most [`colony_scenario::MAX_GRAIN_ID`] plus the buds) and
+/// its birth time NaN (birth times are finite).
+#[derive(Component, Clone, Copy, Debug)]
 pub struct Lineage {
+    parent: u64,
+    birth_time: f64,
+    generation: u32,
+}
+
+impl Lineage {
+    /// A grain's lineage.
+    ///
+    /// # Panics
+    /// Panics if `parent` is `u64::MAX` or `birth_time` is NaN, which no validated scenario or
+    /// checkpoint holds.
+    #[must_use]
+    pub fn new(parent: Option<u64>, generation: u32, birth_time: Option<f64>) -> Self {
+        assert!(
+            parent != Some(u64::MAX),
+            "a mother's id of u64::MAX is reserved"
+        );
+        assert!(
+            !birth_time.is_some_and(f64::is_nan),
+            "a birth time cannot be NaN"
+        );
+        Self {
+            parent: parent.unwrap_or(u64::MAX),
+            birth_time: birth_time.unwrap_or(f64::NAN),
+            generation,
+        }
+    }
+
     /// The mother's id; `None` for a founder.
-    pub parent: Option<u64>,
+    #[must_use]
+    pub fn parent(&self) -> Option<u64> {
+        (self.parent != u64::MAX).then_some(self.parent)
+    }
+
     /// Generations since the founders.
-    pub generation: u32,
+    #[must_use]
+    pub fn generation(&self) -> u32 {
+        self.generation
+    }
+
     /// When the grain was born as a bud; `None` for a founder.
-    pub birth_time: Option<f64>,
+    #[must_use]
+    pub fn birth_time(&self) -> Option<f64> {
+        (!self.birth_time.is_nan()).then_some(self.birth_time)
+    }
+}
+
+impl PartialEq for Lineage {
+    fn eq(&self, other: &Self) -> bool {
+        (self.parent(), self.generation, self.birth_time())
+            == (other.parent(), other.generation, other.birth_time())
+    }
 }
 
 /// Centre of the grain.
@@ -67,3 +118,6 @@ pub struct Budding<V: Vector> {
     /// When the next bud is due.
     pub next_time: f64,
 }
+
+// The point of `Lineage`'s sentinels.
+const _: () = assert!(std::mem::size_of::<Lineage>() == 24);

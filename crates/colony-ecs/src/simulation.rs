@@ -338,11 +338,7 @@ impl<V: Vector> Simulation<V> {
             let mut entity = world.spawn((
                 Grain,
                 GrainId(id),
-                Lineage {
-                    parent: spec.parent,
-                    generation: spec.generation,
-                    birth_time: spec.birth_time,
-                },
+                Lineage::new(spec.parent, spec.generation, spec.birth_time),
                 Position(position),
                 Velocity(velocity),
                 InducedVelocity(V::ZERO),
@@ -577,9 +573,9 @@ impl<V: Vector> Simulation<V> {
         let lineage = w.get::<Lineage>(e).expect("grain");
         GrainState {
             id,
-            parent: lineage.parent,
-            generation: lineage.generation,
-            birth_time: lineage.birth_time,
+            parent: lineage.parent(),
+            generation: lineage.generation(),
+            birth_time: lineage.birth_time(),
             bud_state: w.get::<Budding<V>>(e).map(|b| b.state),
             position: w.get::<Position<V>>(e).expect("grain").0,
             velocity: w.get::<Velocity<V>>(e).expect("grain").0,

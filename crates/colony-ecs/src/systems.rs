@@ -109,11 +109,7 @@ pub fn bud_grains<V: Vector>(
             let mut bud = commands.spawn((
                 Grain,
                 GrainId(bud_id),
-                Lineage {
-                    parent: Some(id.0),
-                    generation: lineage.generation + 1,
-                    birth_time: Some(t),
-                },
+                Lineage::new(Some(id.0), lineage.generation() + 1, Some(t)),
                 Position(x.0 + dir * r.0),
                 Velocity(V::ZERO),
                 InducedVelocity(V::ZERO),
