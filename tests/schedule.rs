@@ -73,6 +73,10 @@ fn a_colony_scene_schedules_budding_and_the_grid() {
     assert!(systems(&plan, StepSystems::DetectContacts)[0].contains("grid"));
     assert!(plan.components().contains(&"Budding"));
     assert!(plan.resources().contains(&"BuddingParams"));
+    // Nothing integrates, so no grain carries a velocity (24 bytes a grain in the ECS).
+    assert!(!plan.components().contains(&"Velocity"));
+    let forced = Plan::for_scenario(&scenario("paper_spring_dashpot.json"));
+    assert!(forced.components().contains(&"Velocity"));
     let paper = Plan::for_scenario(&scenario("paper_two_grains.json"));
     assert!(!paper.components().contains(&"Budding") && !paper.components().contains(&"Force"));
     assert!(!paper.resources().contains(&"ContactForceParams"));

@@ -130,7 +130,7 @@ impl<V: Vector> Simulation<V> {
                     generation: lineage.generation(),
                     birth_time: lineage.birth_time(),
                     position: w.get::<Position<V>>(e).expect("grain").0.to_vec(),
-                    velocity: w.get::<Velocity<V>>(e).expect("grain").0.to_vec(),
+                    velocity: w.get::<Velocity<V>>(e).map_or(V::ZERO, |v| v.0).to_vec(),
                     induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0.to_vec(),
                     radius: w.get::<Radius>(e).expect("grain").0,
                     mass: w.get::<Mass>(e).expect("grain").0,
@@ -206,24 +206,33 @@ impl<V: Vector> Simulation<V> {
         let mut sim = Self::new(&cp.scenario)?;
         let _ = sim.drain_series();
         let forces = sim.plan().contact_force;
+        let velocities = sim.plan().velocities();
         let world = sim.world_mut();
         let old: Vec<Entity> = world.resource::<GrainTable>().entities.clone();
         for e in old {
             world.despawn(e);
         }
         let mut entities = Vec::with_capacity(cp.grains.len());
-        for g in &cp.grains {
+        for (k, g) in cp.grains.iter().enumerate() {
+            let velocity = vec_of::<V>(&g.velocity, "a velocity")?;
+            if !velocities && velocity != V::ZERO {
+                return Err(SetupError(format!(
+                    "checkpoint: grains[{k}] has a velocity, but its scene never integrates one"
+                )));
+            }
             let mut e = world.spawn((
                 Grain,
                 GrainId(g.id),
                 Lineage::new(g.parent, g.generation, g.birth_time),
                 Position(vec_of::<V>(&g.position, "a position")?),
-                Velocity(vec_of::<V>(&g.velocity, "a velocity")?),
                 InducedVelocity(vec_of::<V>(&g.induced_velocity, "an induced velocity")?),
                 Radius(g.radius),
                 Mass(g.mass),
                 RelaxationMass(g.relaxation_mass),
             ));
+            if velocities {
+                e.insert(Velocity(velocity));
+            }
             if let Some([birth_time, mature_time, initial_radius, max_radius]) = g.growth {
                 e.insert(Growth(GrowthLaw {
                     birth_time,

@@ -1,5 +1,6 @@
 //! Components of a grain entity. Every grain carries all of these but [`Growth`] (only grains
-//! that grow) and [`Force`] (only in scenes with a contact force).
+//! that grow), [`Budding`] (only in scenes with budding), [`Force`] (only in scenes with a
+//! contact force) and [`Velocity`] (only in scenes that integrate: a contact force, or drift).
 
 use bevy_ecs::prelude::*;
 use colony_kernel::Vector;
@@ -80,7 +81,8 @@ impl PartialEq for Lineage {
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct Position<V: Vector>(pub V);
 
-/// Integrated (physical) velocity; changed only by the integration stage.
+/// Integrated (physical) velocity; changed only by the integration stage, and carried only in
+/// scenes that have one (elsewhere it is zero, and outputs write zero).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct Velocity<V: Vector>(pub V);
 

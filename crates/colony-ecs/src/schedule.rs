@@ -67,6 +67,9 @@ pub struct Plan {
 pub struct PlanParams {
     /// Grains carry a [`Force`](crate::Force) (new buds get one too).
     pub forces: bool,
+    /// Grains carry a [`Velocity`](crate::Velocity) (new buds get one too): the scene integrates
+    /// (a contact force, or drift).
+    pub velocities: bool,
 }
 
 impl Plan {
@@ -95,6 +98,13 @@ impl Plan {
                 && (budding || scenario.grains.iter().any(|g| g.growth.is_some())),
             drag: scenario.medium.is_some() && scenario.contact_force.is_some(),
         }
+    }
+
+    /// Grains carry a velocity: only a scene that integrates (a contact force, or drift) has one
+    /// to carry. Elsewhere every velocity is zero, and it is written as zero.
+    #[must_use]
+    pub fn velocities(&self) -> bool {
+        self.contact_force || self.drift
     }
 
     /// The systems of each stage, by name, in order; stages without systems are empty.
@@ -169,17 +179,11 @@ impl Plan {
     /// The components grain entities of this scene carry.
     #[must_use]
     pub fn components(&self) -> Vec<&'static str> {
-        let mut v = vec![
-            "Grain",
-            "GrainId",
-            "Lineage",
-            "Position",
-            "Velocity",
-            "InducedVelocity",
-            "Radius",
-            "Mass",
-            "RelaxationMass",
-        ];
+        let mut v = vec!["Grain", "GrainId", "Lineage", "Position"];
+        if self.velocities() {
+            v.push("Velocity");
+        }
+        v.extend(["InducedVelocity", "Radius", "Mass", "RelaxationMass"]);
         if self.growth {
             v.push("Growth");
         }

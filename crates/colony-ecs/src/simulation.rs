@@ -249,6 +249,7 @@ impl<V: Vector> Simulation<V> {
         }
         world.insert_resource(PlanParams {
             forces: plan.contact_force,
+            velocities: plan.velocities(),
         });
         let largest_radius = scenario
             .grains
@@ -340,12 +341,14 @@ impl<V: Vector> Simulation<V> {
                 GrainId(id),
                 Lineage::new(spec.parent, spec.generation, spec.birth_time),
                 Position(position),
-                Velocity(velocity),
                 InducedVelocity(V::ZERO),
                 Radius(spec.radius),
                 Mass(mass),
                 RelaxationMass(mass),
             ));
+            if plan.velocities() {
+                entity.insert(Velocity(velocity));
+            }
             if let Some(g) = &spec.growth {
                 entity.insert(Growth(g.law(spec.radius)));
             }
@@ -549,7 +552,7 @@ impl<V: Vector> Simulation<V> {
             .map(|(k, &e)| {
                 let mut g = self.grain_state(e);
                 g.position = snapshot.positions[k];
-                g.velocity = snapshot.velocities[k];
+                g.velocity = snapshot.velocities.get(k).copied().unwrap_or(V::ZERO);
                 g.induced_velocity = V::ZERO;
                 // The first record of a grain in the snapshot is its state before the step.
                 if let Some((_, b)) = snapshot.budding.iter().find(|(i, _)| *i == k) {
@@ -578,7 +581,7 @@ impl<V: Vector> Simulation<V> {
             birth_time: lineage.birth_time(),
             bud_state: w.get::<Budding<V>>(e).map(|b| b.state),
             position: w.get::<Position<V>>(e).expect("grain").0,
-            velocity: w.get::<Velocity<V>>(e).expect("grain").0,
+            velocity: w.get::<Velocity<V>>(e).map_or(V::ZERO, |v| v.0),
             induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0,
             radius: w.get::<Radius>(e).expect("grain").0,
             mass: w.get::<Mass>(e).expect("grain").0,

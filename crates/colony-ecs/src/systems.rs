@@ -45,7 +45,7 @@ pub fn advance_clock<V: Vector>(
     mut clock: ResMut<Clock>,
     table: Res<GrainTable>,
     mut snapshot: ResMut<StepSnapshot<V>>,
-    grains: Query<(&Position<V>, &Velocity<V>), With<Grain>>,
+    grains: Query<(&Position<V>, Option<&Velocity<V>>), With<Grain>>,
 ) {
     clock.previous = clock.time;
     clock.step += 1;
@@ -58,7 +58,10 @@ pub fn advance_clock<V: Vector>(
     for &e in &table.entities {
         let (x, v) = grains.get(e).expect("table entities are grains");
         snapshot.positions.push(x.0);
-        snapshot.velocities.push(v.0);
+        // Grains carry a velocity only in scenes that integrate one.
+        if let Some(v) = v {
+            snapshot.velocities.push(v.0);
+        }
     }
 }
 
@@ -111,7 +114,6 @@ pub fn bud_grains<V: Vector>(
                 GrainId(bud_id),
                 Lineage::new(Some(id.0), lineage.generation() + 1, Some(t)),
                 Position(x.0 + dir * r.0),
-                Velocity(V::ZERO),
                 InducedVelocity(V::ZERO),
                 Radius(0.0),
                 Mass(0.0),
@@ -122,8 +124,11 @@ pub fn bud_grains<V: Vector>(
                     next_time: bud_time(law.maturity_time(), params.delay, params.period, 0),
                 },
             ));
+            // A scene with a force integrates, so its grains carry a velocity too.
             if plan.forces {
-                bud.insert(Force(V::ZERO));
+                bud.insert((Velocity(V::ZERO), Force(V::ZERO)));
+            } else if plan.velocities {
+                bud.insert(Velocity(V::ZERO));
             }
             table.entities.push(bud.id());
             budding.state.buds += 1;
@@ -574,7 +579,7 @@ pub fn record_stats<V: Vector>(
     grains: Query<
         (
             &Position<V>,
-            &Velocity<V>,
+            Option<&Velocity<V>>,
             &InducedVelocity<V>,
             &Radius,
             &Mass,
@@ -595,7 +600,7 @@ pub fn record_stats<V: Vector>(
                     radius: r.0,
                     position: x.0,
                     induced_velocity: u.0,
-                    velocity: v.0,
+                    velocity: v.map_or(V::ZERO, |v| v.0),
                 }
             })
             .collect();
@@ -619,7 +624,7 @@ pub fn measure_stats<V: Vector>(
     grains: &Query<
         (
             &Position<V>,
-            &Velocity<V>,
+            Option<&Velocity<V>>,
             &InducedVelocity<V>,
             &Radius,
             &Mass,
@@ -636,7 +641,7 @@ pub fn measure_stats<V: Vector>(
         let (x, v, u, _, m, w) = grains.get(e).expect("table entities are grains");
         mass += m.0;
         first_moment += x.0 * m.0;
-        momentum += v.0 * m.0 + u.0 * w.0;
+        momentum += v.map_or(V::ZERO, |v| v.0) * m.0 + u.0 * w.0;
     }
     let centre_of_mass = if mass > 0.0 {
         first_moment * (1.0 / mass)
