@@ -224,7 +224,8 @@ fn lineage_is_kept() {
     }
 }
 
-/// A checkpoint whose ids could overflow the next bud's (or repeat an id) is refused, not run.
+/// A checkpoint whose ids could overflow the next bud's (or repeat an id), or that moves a grain
+/// in a scene without integration, is refused, not run.
 #[test]
 fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
     let s = scenario("colony_small_2d.json");
@@ -243,7 +244,14 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
     let mut bad = good.clone();
     bad.next_id = bad.grains.iter().map(|g| g.id).max().unwrap();
     assert!(Simulation::<DVec2>::resume(&bad).is_err());
-    let mut bad = good;
+    let mut bad = good.clone();
     bad.grains[0].parent = Some(1 << 60);
     assert!(Simulation::<DVec2>::resume(&bad).is_err());
+    // The colony never integrates, so its grains carry no velocity to restore.
+    let mut bad = good;
+    bad.grains[1].velocity = vec![1.0, 0.0];
+    let Err(e) = Simulation::<DVec2>::resume(&bad) else {
+        panic!("a velocity resumed into a scene without integration");
+    };
+    assert!(e.to_string().contains("grains[1] has a velocity"), "{e}");
 }
