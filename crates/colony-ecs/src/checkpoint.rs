@@ -186,22 +186,25 @@ impl<V: Vector> Simulation<V> {
                 cp.format
             )));
         }
-        // Ids below 2^53 (what a run can write), and the next bud's above them all.
-        let limit = 1u64 << 53;
-        for (k, g) in cp.grains.iter().enumerate() {
-            if g.id >= limit || g.id >= cp.next_id || g.parent.is_some_and(|p| p >= limit) {
-                return Err(SetupError(format!(
-                    "checkpoint: grains[{k}]: id {} (mother {:?}) is not below both 2^53 and the \
-                     next id, {}",
-                    g.id, g.parent, cp.next_id
-                )));
-            }
-        }
-        if cp.next_id >= limit {
+        // Ids a run can write (a scenario's, at most `MAX_GRAIN_ID`, then at most `MAX_GRAINS`
+        // buds'), and the next bud's above them all.
+        let limit = colony_scenario::MAX_GRAIN_ID + colony_scenario::MAX_GRAINS;
+        if cp.next_id > limit {
             return Err(SetupError(format!(
-                "checkpoint: next_id {} is not below 2^53",
+                "checkpoint: next_id {} is above the largest id a run can write, {limit}",
                 cp.next_id
             )));
+        }
+        for (k, g) in cp.grains.iter().enumerate() {
+            // A scenario may name a mother that is not among its grains, so a mother's id is
+            // bounded only as every id is.
+            if g.id >= cp.next_id || g.parent.is_some_and(|p| p > limit) {
+                return Err(SetupError(format!(
+                    "checkpoint: grains[{k}]: id {} is not below the next id, {}, or its mother's \
+                     {:?} is above {limit}",
+                    g.id, cp.next_id, g.parent
+                )));
+            }
         }
         let mut sim = Self::new(&cp.scenario)?;
         let _ = sim.drain_series();
