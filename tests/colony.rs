@@ -244,6 +244,10 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
     let mut bad = good.clone();
     bad.next_id = bad.grains.iter().map(|g| g.id).max().unwrap();
     assert!(Simulation::<DVec2>::resume(&bad).is_err());
+    // A mother that is not among the grains (a scenario may name one) is no reason to refuse.
+    let mut absent = good.clone();
+    absent.grains[0].parent = Some(absent.next_id + 5);
+    assert!(Simulation::<DVec2>::resume(&absent).is_ok());
     let mut bad = good.clone();
     bad.grains[0].parent = Some(1 << 60);
     assert!(Simulation::<DVec2>::resume(&bad).is_err());
