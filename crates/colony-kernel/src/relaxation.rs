@@ -41,6 +41,11 @@ use crate::math::Vector;
 const MIN_PARALLEL_LEN: usize = 4096;
 /// The same for the pairs of one colour.
 const MIN_COLOUR_LEN: usize = 2048;
+/// Linearisations one relaxation of `apgd`, `mprgp` or `interior_point` may make. Each
+/// re-linearisation starts where the last answer's true overlaps are second order in its
+/// moves, so a handful suffice; the cap only ends one that round-off keeps above a tolerance
+/// of zero.
+const MAX_LINEARISATIONS: u32 = 64;
 
 /// How the sweeps visit the pairs (see the module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -554,7 +559,9 @@ impl<V: Vector> Relaxer<V> {
             .map(|m| m * params.warm_start.max(0.0))
             .collect();
         let mut method = params.method;
+        let mut linearisations = 0u32;
         loop {
+            linearisations += 1;
             let lin = dual::Linearised::new(positions, radii, masses, contacts);
             let budget = params.max_iterations - iterations;
             let solve = match method {
@@ -596,7 +603,13 @@ impl<V: Vector> Relaxer<V> {
             // The true (nonlinear) overlaps: re-linearise if the linear answer is not enough.
             let (worst, worst_pair) = max_overlap(positions, radii, pairs);
             let converged = solve.converged && worst <= params.tolerance;
-            if converged || iterations >= params.max_iterations {
+            // The cap on linearisations ends a relaxation whose solves cost no iterations
+            // (an interior-point solve that its warm start finishes) and whose true overlaps
+            // stay above a tolerance of zero by round-off.
+            if converged
+                || iterations >= params.max_iterations
+                || linearisations >= MAX_LINEARISATIONS
+            {
                 return RelaxReport {
                     iterations,
                     max_overlap: worst,
