@@ -22,6 +22,19 @@
 //! 15 093 / 28 733 iterations at the first three (`docs/bench/colony_100k/colony.csv`,
 //! `docs/performance.md`).
 //!
+//! **Start.** A cold start (the step's grains where they are, every slack one largest overlap
+//! inside) spends most of a colony step's factorisations on short steps: a few dozen pairs,
+//! often ones not yet touching, block the step while the Newton directions find which pairs
+//! the answer holds. So each solve for `N` grains first runs `2 √N` iterations of `apgd`
+//! ([`crate::dual`]; at least [`WARM_ITERATIONS`]), each one pass over the pairs, far cheaper
+//! than a factorisation. If its answer (clipped at zero) passes the solvers' test, that is the
+//! answer and no factorisation is made. Otherwise the interior steps start from its
+//! separations and the moves they stand for, every slack twice its largest remaining overlap
+//! inside, every pair centred as in the cold start. That about halves the factorisations a
+//! colony needs (`docs/performance.md`). A warm start the interior steps cannot finish from is
+//! followed by a cold one (none was seen in the colony scenes; a start only 0.3 times the
+//! largest remaining overlap inside was seen to stall).
+//!
 //! **Crossover.** An interior point approaches the answer without reaching it. Once the pairs
 //! the iterate holds (`μ_p > s_p`) stop changing, they are held at contact exactly by multiplier
 //! rounds on one factorisation of `M + Σ κ_p ∇h_p ∇h_pᵀ`, `κ_p = `[`PENALTY`]` ρ_p`, in correction
@@ -77,6 +90,26 @@ fn step_cap() -> u32 {
     return TEST_STEP_CAP.with(std::cell::Cell::get);
     #[cfg(not(test))]
     MAX_INTERIOR_STEPS
+}
+/// The fewest `apgd` iterations that give a solve its start (module docs, "Start").
+const WARM_ITERATIONS: u32 = 100;
+
+#[cfg(test)]
+thread_local! {
+    /// Tests can switch the warm start off (0; this thread only).
+    pub(crate) static TEST_WARM: std::cell::Cell<bool> = const { std::cell::Cell::new(true) };
+}
+
+/// The `apgd` iterations of the warm start for `grains` grains: `2 √grains`, at least
+/// [`WARM_ITERATIONS`]. An iteration costs one pass over the pairs, a 2-D factorisation about
+/// `grains^1.5`, so this keeps the warm start's share of a solve about the same at every size
+/// (measured best at 32 768 grains: 400 iterations, against 200 and 800).
+fn warm_iterations(grains: usize) -> u32 {
+    #[cfg(test)]
+    if !TEST_WARM.with(std::cell::Cell::get) {
+        return 0;
+    }
+    ((2.0 * (grains as f64).sqrt()).ceil() as u32).max(WARM_ITERATIONS)
 }
 /// Active-set corrections one crossover may make.
 const MAX_CROSSOVER_STEPS: u32 = 4;
@@ -332,7 +365,79 @@ pub(crate) fn solve<V: Vector>(
         rho,
         y_a,
     };
-    interior_point(&problem, cache, applied, mu, tolerance, budget)
+    let mut counts = Counts::default();
+    let guess = match warm_start(&problem, applied, tolerance, &mut counts, mu) {
+        Warm::Solved(held) => return counts.report(true, held),
+        Warm::From(guess) => Some(guess),
+        Warm::Off => None,
+    };
+    if let Some(guess) = guess {
+        let solve = interior_point(
+            &problem,
+            cache,
+            applied,
+            Some(&guess),
+            mu,
+            tolerance,
+            budget,
+            &mut counts,
+        );
+        if solve.converged {
+            return solve;
+        }
+        // A warm start the interior steps could not finish from: start again, cold.
+    }
+    interior_point(
+        &problem,
+        cache,
+        applied,
+        None,
+        mu,
+        tolerance,
+        budget,
+        &mut counts,
+    )
+}
+
+/// What the warm start left.
+enum Warm {
+    /// Switched off (tests).
+    Off,
+    /// `apgd`'s answer, clipped at zero, passes the solvers' test and is in `mu`; the largest
+    /// gap of a pair holding a separation.
+    Solved(f64),
+    /// The separations to start the interior steps from.
+    From(Vec<f64>),
+}
+
+/// Runs `apgd` from the separations applied (module docs, "Start").
+fn warm_start<V: Vector>(
+    problem: &Problem<'_, '_, V>,
+    applied: &[f64],
+    tolerance: f64,
+    counts: &mut Counts,
+    mu: &mut [f64],
+) -> Warm {
+    let k = warm_iterations(problem.masses.len());
+    if k == 0 {
+        return Warm::Off;
+    }
+    let mut guess = applied.to_vec();
+    let run = crate::dual::solve_apgd(problem.lin, applied, &mut guess, tolerance, k);
+    counts.passes += run.products;
+    // `apgd` reports its extrapolated point, which may hold small negative separations.
+    for g in &mut guess {
+        *g = g.max(0.0);
+    }
+    let mut gap = vec![0.0; guess.len()];
+    problem.lin.gaps_at(&guess, applied, &mut gap);
+    counts.passes += 1;
+    let (worst, held) = test(&guess, &gap);
+    if worst <= tolerance && held <= tolerance {
+        mu.copy_from_slice(&guess);
+        return Warm::Solved(held.max(0.0));
+    }
+    Warm::From(guess)
 }
 
 /// Work done so far.
@@ -433,29 +538,51 @@ impl Iterate {
 
 /// Mehrotra's predictor–corrector from a centred start, with a crossover attempt whenever the
 /// held pairs settle (module docs).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's state, passed through as it is"
+)]
 fn interior_point<V: Vector>(
     problem: &Problem<'_, '_, V>,
     cache: &Cache,
     applied: &[f64],
+    guess: Option<&[f64]>,
     mu: &mut [f64],
     tolerance: f64,
     budget: u32,
+    counts: &mut Counts,
 ) -> LinearSolve {
     let lin = problem.lin;
     let np = lin.len();
     let rho = &problem.rho;
-    let mut counts = Counts::default();
     let mut gap = vec![0.0; np];
-    // Start every slack one largest overlap inside, and every pair's extra separation (on top
-    // of the ones applied, whose moves are `y_a`: the dual residual starts small) so that all
-    // pairs start with the same complementarity τ².
-    let tau = (0..np).map(|p| -lin.gap(p)).fold(tolerance, f64::max);
-    let s: Vec<f64> = (0..np).map(|p| lin.gap(p).max(0.0) + tau).collect();
+    // The start's separations (the ones applied, or the warm start's) and the moves on top of
+    // the applied ones that they stand for.
+    let (start, z) = match guess {
+        Some(g) => {
+            let delta: Vec<f64> = g.iter().zip(applied).map(|(a, b)| a - b).collect();
+            let z = lin
+                .moves(&delta)
+                .iter()
+                .flat_map(|x| (0..V::DIM).map(move |k| x.component(k)))
+                .collect();
+            (g, z)
+        }
+        None => (applied, vec![0.0; problem.unknowns()]),
+    };
+    lin.gaps_at(start, applied, &mut gap);
+    counts.passes += 1;
+    // Start every slack `τ` inside (a cold start: one largest overlap; a warm one: twice its
+    // largest remaining overlap), and every pair's separation `τ² / s` beyond the start's (the
+    // dual residual starts small), so that all pairs start with the same complementarity τ².
+    let worst = gap.iter().map(|g| -g).fold(tolerance, f64::max);
+    let tau = if guess.is_some() { 2.0 * worst } else { worst };
+    let s: Vec<f64> = gap.iter().map(|g| g.max(0.0) + tau).collect();
     let lambda = (0..np)
-        .map(|p| rho[p] * (applied[p] + tau * tau / s[p]))
+        .map(|p| rho[p] * (start[p] + tau * tau / s[p]))
         .collect();
     let mut it = Iterate {
-        z: vec![0.0; problem.unknowns()],
+        z,
         s,
         lambda,
         rp: vec![0.0; np],
@@ -498,7 +625,7 @@ fn interior_point<V: Vector>(
         let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
         let settled = last_held.as_ref() == Some(&holding) || mean < tolerance * tolerance;
         if settled && crossed.as_ref() != Some(&holding) {
-            if let Some(done) = attempt(&holding, &it.lambda, &mut counts, mu) {
+            if let Some(done) = attempt(&holding, &it.lambda, counts, mu) {
                 return done;
             }
             crossed = Some(holding.clone());
@@ -537,7 +664,7 @@ fn interior_point<V: Vector>(
     // crossover from the pairs it holds now, if not tried already.
     let holding: Vec<bool> = mu.iter().map(|m| *m > 0.0).collect();
     if crossed.as_ref() != Some(&holding)
-        && let Some(done) = attempt(&holding, &it.lambda, &mut counts, mu)
+        && let Some(done) = attempt(&holding, &it.lambda, counts, mu)
     {
         return done;
     }
@@ -699,6 +826,8 @@ mod tests {
         let m: Vec<f64> = (0..20).map(|k| 1.0 + (k % 3) as f64).collect();
         let tolerance = 1e-9;
         let all = ContactList::all_pairs(20);
+        // Cold starts only, so that the interior steps, not `apgd`'s warm start, face the cap.
+        TEST_WARM.with(|c| c.set(false));
         let run = |method: Method, cap: u32| {
             TEST_STEP_CAP.with(|c| c.set(cap));
             let mut x = x0.clone();
@@ -739,7 +868,64 @@ mod tests {
             .zip(&y)
             .map(|(a, b)| (*a - *b).length())
             .fold(0.0, f64::max);
+        TEST_WARM.with(|c| c.set(true));
         assert!(far < 1e-6, "{far}");
+    }
+
+    /// A squeezed patch of 64 discs, some of them light buds: the interior steps started from
+    /// `apgd`'s warm start reach the state a cold start reaches.
+    #[test]
+    fn a_warm_start_reaches_the_cold_starts_answer() {
+        let x0: Vec<DVec2> = (0..64)
+            .map(|k| {
+                let (a, b) = ((k % 8) as f64, (k / 8) as f64);
+                DVec2::new(0.9 * (a + 0.5 * (b % 2.0)), 0.9 * 0.866 * b)
+            })
+            .collect();
+        let r: Vec<f64> = (0..64).map(|k| 0.5 - 0.02 * (k % 5) as f64).collect();
+        let m: Vec<f64> = (0..64)
+            .map(|k| {
+                if k % 7 == 3 {
+                    0.01
+                } else {
+                    1.0 + (k % 3) as f64
+                }
+            })
+            .collect();
+        let run = |warm: bool| {
+            TEST_WARM.with(|c| c.set(warm));
+            let mut x = x0.clone();
+            let (d, iterations) = relax(&mut x, &r, &m, 1e-10);
+            TEST_WARM.with(|c| c.set(true));
+            (d, iterations)
+        };
+        let (cold, cold_factorisations) = run(false);
+        let (warm, warm_factorisations) = run(true);
+        assert!(cold_factorisations > 0 && warm_factorisations > 0);
+        let far = cold
+            .iter()
+            .zip(&warm)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f64::max);
+        assert!(far < 1e-7, "{far}");
+        assert!(momentum(&m, &warm).length() < 1e-12);
+    }
+
+    /// Where `apgd`'s warm start already passes the test (one pair: its first step is exact),
+    /// the solve makes no factorisation.
+    #[test]
+    fn an_answer_the_warm_start_finds_needs_no_factorisation() {
+        let mut x = vec![DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0)];
+        let (r, m) = (vec![1.0, 1.0], vec![1.0, 3.0]);
+        let (d, factorisations) = relax(&mut x, &r, &m, 1e-12);
+        assert_eq!(factorisations, 0);
+        assert!((d[0].x + 0.375).abs() < 1e-12, "{d:?}");
+        TEST_WARM.with(|c| c.set(false));
+        let mut x = vec![DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0)];
+        let (cold, factorisations) = relax(&mut x, &r, &m, 1e-12);
+        TEST_WARM.with(|c| c.set(true));
+        assert!(factorisations > 0);
+        assert!((cold[0].x + 0.375).abs() < 1e-12, "{cold:?}");
     }
 
     #[test]
