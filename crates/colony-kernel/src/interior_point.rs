@@ -17,10 +17,10 @@
 //! Newton matrix `M + Jᵀ diag(λ / s) J` (symmetric positive definite for positive masses,
 //! whatever the contact network) and solves with it twice. The factor absorbs the conditioning
 //! that makes the iteration counts of the projected methods grow like the colony: growing
-//! `yeast_colony_2d_100k.json`, the median work per step went 29 / 50 / 58 / 61 / 89
-//! factorisations at 4096 / 8192 / 16 384 / 32 768 / 65 536 grains, against `apgd`'s 7009 /
-//! 15 093 / 28 733 iterations at the first three (`docs/bench/colony_100k/colony.csv`,
-//! `docs/performance.md`).
+//! `yeast_colony_2d_100k.json`, the median work per step went 19.5 / 23 / 24.5 / 27 / 30.5 / 33.5
+//! factorisations at 4096 / 8192 / 16 384 / 32 768 / 65 536 / 10⁵ grains
+//! (`docs/bench/colony_100k_ip/colony.csv`), against `apgd`'s 7009 / 15 093 / 28 733 iterations
+//! at the first three (`docs/bench/colony_100k/colony.csv`; `docs/performance.md`).
 //!
 //! **Start.** A cold start (the step's grains where they are, every slack one largest overlap
 //! inside) spends most of a colony step's factorisations on short steps: a few dozen pairs,
