@@ -26,7 +26,7 @@
 //! inside) spends most of a colony step's factorisations on short steps: a few dozen pairs,
 //! often ones not yet touching, block the step while the Newton directions find which pairs
 //! the answer holds. So each solve for `N` grains first runs `2 √N` iterations of `apgd`
-//! ([`crate::dual`]; at least [`WARM_ITERATIONS`]), each one pass over the pairs, far cheaper
+//! ([`crate::dual`]; at least 100), each one pass over the pairs, far cheaper
 //! than a factorisation. If its answer (clipped at zero) passes the solvers' test, that is the
 //! answer and no factorisation is made. Otherwise the interior steps start from its
 //! separations and the moves they stand for, every slack twice its largest remaining overlap
@@ -96,7 +96,7 @@ const WARM_ITERATIONS: u32 = 100;
 
 #[cfg(test)]
 thread_local! {
-    /// Tests can switch the warm start off (0; this thread only).
+    /// Tests can switch the warm start off (this thread only).
     pub(crate) static TEST_WARM: std::cell::Cell<bool> = const { std::cell::Cell::new(true) };
 }
 
@@ -429,15 +429,27 @@ fn warm_start<V: Vector>(
     for g in &mut guess {
         *g = g.max(0.0);
     }
-    let mut gap = vec![0.0; guess.len()];
-    problem.lin.gaps_at(&guess, applied, &mut gap);
-    counts.passes += 1;
-    let (worst, held) = test(&guess, &gap);
-    if worst <= tolerance && held <= tolerance {
+    if let Some(held) = passes(problem, applied, &guess, tolerance, counts) {
         mu.copy_from_slice(&guess);
-        return Warm::Solved(held.max(0.0));
+        return Warm::Solved(held);
     }
     Warm::From(guess)
+}
+
+/// Whether separations `trial` pass the solvers' test ([`crate::dual`]): then the largest gap
+/// of a pair holding a separation.
+fn passes<V: Vector>(
+    problem: &Problem<'_, '_, V>,
+    applied: &[f64],
+    trial: &[f64],
+    tolerance: f64,
+    counts: &mut Counts,
+) -> Option<f64> {
+    let mut gap = vec![0.0; trial.len()];
+    problem.lin.gaps_at(trial, applied, &mut gap);
+    counts.passes += 1;
+    let (worst, held) = test(trial, &gap);
+    (worst <= tolerance && held <= tolerance).then_some(held.max(0.0))
 }
 
 /// Work done so far.
@@ -689,16 +701,9 @@ fn try_crossover<V: Vector>(
 ) -> Option<LinearSolve> {
     let lambda = crossover(problem, cache, applied, holding, lambda, tolerance, counts)?;
     let trial = problem.separations(&lambda);
-    let mut gap = vec![0.0; trial.len()];
-    problem.lin.gaps_at(&trial, applied, &mut gap);
-    counts.passes += 1;
-    let (worst, held) = test(&trial, &gap);
-    if worst <= tolerance && held <= tolerance {
-        mu.copy_from_slice(&trial);
-        Some(counts.report(true, held.max(0.0)))
-    } else {
-        None
-    }
+    let held = passes(problem, applied, &trial, tolerance, counts)?;
+    mu.copy_from_slice(&trial);
+    Some(counts.report(true, held))
 }
 
 /// Holds the pairs of `active` at contact exactly, then corrects the set: releases a pair that
