@@ -94,10 +94,24 @@ fn step_cap() -> u32 {
 /// The fewest `apgd` iterations that give a solve its start (module docs, "Start").
 const WARM_ITERATIONS: u32 = 100;
 
+/// How far inside a warm start puts every slack, in its largest remaining overlaps.
+const WARM_SHIFT: f64 = 2.0;
+
 #[cfg(test)]
 thread_local! {
     /// Tests can switch the warm start off (this thread only).
     pub(crate) static TEST_WARM: std::cell::Cell<bool> = const { std::cell::Cell::new(true) };
+    /// And give it another shift, to make it fail (this thread only).
+    pub(crate) static TEST_WARM_SHIFT: std::cell::Cell<f64> =
+        const { std::cell::Cell::new(WARM_SHIFT) };
+}
+
+/// The warm start's shift ([`WARM_SHIFT`]).
+fn warm_shift() -> f64 {
+    #[cfg(test)]
+    return TEST_WARM_SHIFT.with(std::cell::Cell::get);
+    #[cfg(not(test))]
+    WARM_SHIFT
 }
 
 /// The `apgd` iterations of the warm start for `grains` grains: `2 √grains`, at least
@@ -588,7 +602,11 @@ fn interior_point<V: Vector>(
     // largest remaining overlap), and every pair's separation `τ² / s` beyond the start's (the
     // dual residual starts small), so that all pairs start with the same complementarity τ².
     let worst = gap.iter().map(|g| -g).fold(tolerance, f64::max);
-    let tau = if guess.is_some() { 2.0 * worst } else { worst };
+    let tau = if guess.is_some() {
+        warm_shift() * worst
+    } else {
+        worst
+    };
     let s: Vec<f64> = gap.iter().map(|g| g.max(0.0) + tau).collect();
     let lambda = (0..np)
         .map(|p| rho[p] * (start[p] + tau * tau / s[p]))
@@ -877,11 +895,10 @@ mod tests {
         assert!(far < 1e-6, "{far}");
     }
 
-    /// A squeezed patch of 64 discs, some of them light buds: the interior steps started from
-    /// `apgd`'s warm start reach the state a cold start reaches.
-    #[test]
-    fn a_warm_start_reaches_the_cold_starts_answer() {
-        let x0: Vec<DVec2> = (0..64)
+    /// 64 discs of mixed radii on a hexagonal lattice squeezed to 0.9 of a diameter; every
+    /// seventh a light bud.
+    fn squeezed_patch() -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+        let x: Vec<DVec2> = (0..64)
             .map(|k| {
                 let (a, b) = ((k % 8) as f64, (k / 8) as f64);
                 DVec2::new(0.9 * (a + 0.5 * (b % 2.0)), 0.9 * 0.866 * b)
@@ -897,6 +914,14 @@ mod tests {
                 }
             })
             .collect();
+        (x, r, m)
+    }
+
+    /// A squeezed patch of 64 discs, some of them light buds: the interior steps started from
+    /// `apgd`'s warm start reach the state a cold start reaches.
+    #[test]
+    fn a_warm_start_reaches_the_cold_starts_answer() {
+        let (x0, r, m) = squeezed_patch();
         let run = |warm: bool| {
             TEST_WARM.with(|c| c.set(warm));
             let mut x = x0.clone();
@@ -914,6 +939,77 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(far < 1e-7, "{far}");
         assert!(momentum(&m, &warm).length() < 1e-12);
+    }
+
+    /// A warm start the interior steps cannot finish from (here: no shift inside at all, so
+    /// the overlapping pairs start on the barrier) is followed by a cold one, which reaches the
+    /// cold start's answer.
+    #[test]
+    fn a_warm_start_that_fails_is_followed_by_a_cold_one() {
+        let (x0, r, m) = squeezed_patch();
+        let tolerance = 1e-10;
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x0, &r, &m, &all);
+        let np = lin.len();
+        let solve_with = |shift: f64| {
+            TEST_WARM_SHIFT.with(|c| c.set(shift));
+            let mut mu = vec![0.0; np];
+            let report = solve(
+                &lin,
+                &m,
+                &vec![0.0; np],
+                &mut mu,
+                tolerance,
+                1000,
+                &mut None,
+            );
+            TEST_WARM_SHIFT.with(|c| c.set(WARM_SHIFT));
+            (report, mu)
+        };
+        // The failing warm start on its own.
+        TEST_WARM_SHIFT.with(|c| c.set(0.0));
+        let problem = Problem {
+            lin: &lin,
+            masses: &m,
+            rho: lin
+                .pairs()
+                .iter()
+                .map(|&[i, j]| {
+                    let (a, b) = (m[i as usize], m[j as usize]);
+                    a * b / (a + b)
+                })
+                .collect(),
+            y_a: vec![0.0; 128],
+        };
+        let mut counts = Counts::default();
+        let mut mu = vec![0.0; np];
+        let Warm::From(guess) =
+            warm_start(&problem, &vec![0.0; np], tolerance, &mut counts, &mut mu)
+        else {
+            panic!("apgd should not finish this patch in its warm-start iterations");
+        };
+        let cache = Cache::new(64, 2, lin.pairs()).unwrap();
+        let alone = interior_point(
+            &problem,
+            &cache,
+            &vec![0.0; np],
+            Some(&guess),
+            &mut mu,
+            tolerance,
+            1000,
+            &mut counts,
+        );
+        TEST_WARM_SHIFT.with(|c| c.set(WARM_SHIFT));
+        assert!(!alone.converged, "{} factorisations", alone.iterations);
+        let (failed_first, mu_after) = solve_with(0.0);
+        let (normal, mu_normal) = solve_with(WARM_SHIFT);
+        assert!(failed_first.converged && normal.converged);
+        let far = mu_after
+            .iter()
+            .zip(&mu_normal)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(far < 1e-8, "{far}");
     }
 
     /// Where `apgd`'s warm start already passes the test (one pair: its first step is exact),
