@@ -380,26 +380,25 @@ pub(crate) fn solve<V: Vector>(
         y_a,
     };
     let mut counts = Counts::default();
-    let guess = match warm_start(&problem, applied, tolerance, &mut counts, mu) {
+    match warm_start(&problem, applied, tolerance, &mut counts, mu) {
         Warm::Solved(held) => return counts.report(true, held),
-        Warm::From(guess) => Some(guess),
-        Warm::Off => None,
-    };
-    if let Some(guess) = guess {
-        let solve = interior_point(
-            &problem,
-            cache,
-            applied,
-            Some(&guess),
-            mu,
-            tolerance,
-            budget,
-            &mut counts,
-        );
-        if solve.converged {
-            return solve;
+        Warm::From(guess) => {
+            let solve = interior_point(
+                &problem,
+                cache,
+                applied,
+                Some(&guess),
+                mu,
+                tolerance,
+                budget,
+                &mut counts,
+            );
+            if solve.converged {
+                return solve;
+            }
+            // A warm start the interior steps could not finish from: start again, cold.
         }
-        // A warm start the interior steps could not finish from: start again, cold.
+        Warm::Off => {}
     }
     interior_point(
         &problem,
