@@ -225,6 +225,10 @@ pub(crate) fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
 /// One iteration is three passes over the pairs and one over the grains: the grains' moves for
 /// the extrapolated separations `y`, the gaps, then (fused) the convergence test, the projected
 /// step and the restart test, and the extrapolation.
+///
+/// A converged answer holds no negative separation. One that ran out of `budget` is the last
+/// extrapolated point, which may (the interior-point warm start clips it; a relaxation that runs
+/// out fails its step).
 pub(crate) fn solve_apgd<V: Vector>(
     lin: &Linearised<'_, V>,
     applied: &[f64],
@@ -244,23 +248,28 @@ pub(crate) fn solve_apgd<V: Vector>(
         lin.gaps_at(&y, applied, &mut c);
         products += 1;
         // Fused: test at y, projected step from y, and the restart test `c · (next − mu)`.
-        let parts: Vec<(f64, f64, f64)> = fused_chunks(np, |range| {
-            let (mut worst, mut held, mut uphill) = (0.0f64, 0.0f64, 0.0f64);
+        let parts: Vec<(f64, f64, f64, f64)> = fused_chunks(np, |range| {
+            let (mut worst, mut held, mut pull, mut uphill) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
             for p in range {
                 let (yp, cp) = (y[p], c[p]);
                 worst = worst.max(-cp);
                 if yp > 0.0 {
                     held = held.max(cp);
                 }
+                pull = pull.max(-yp);
                 let n = (yp - t * cp).max(0.0);
                 uphill += cp * (n - mu[p]);
             }
-            (worst, held, uphill)
+            (worst, held, pull, uphill)
         });
-        let (worst, held) = parts.iter().fold((0.0, 0.0), |(w, h), &(a, b, _)| {
-            (f64::max(w, a), f64::max(h, b))
-        });
-        let converged = worst <= tolerance && held <= tolerance;
+        let (worst, held, pull) = parts
+            .iter()
+            .fold((0.0, 0.0, 0.0), |(w, h, q), &(a, b, c, _)| {
+                (f64::max(w, a), f64::max(h, b), f64::max(q, c))
+            });
+        // The extrapolated `y` can hold a negative separation (a pull) where a pair's
+        // separation has just fallen to zero; it is an answer only without one.
+        let converged = worst <= tolerance && held <= tolerance && pull <= 0.0;
         if converged || iterations >= budget {
             mu.clone_from(&y);
             return LinearSolve {
@@ -271,7 +280,7 @@ pub(crate) fn solve_apgd<V: Vector>(
             };
         }
         iterations += 1;
-        let uphill: f64 = parts.iter().map(|p| p.2).sum();
+        let uphill: f64 = parts.iter().map(|p| p.3).sum();
         for_each_chunk(&mut next, |offset, out| {
             for (k, o) in out.iter_mut().enumerate() {
                 let p = offset + k;
@@ -741,5 +750,39 @@ pub(crate) fn solve_mprgp<V: Vector>(
             free = face(&l, &g, &mut z);
             p.clone_from(&z);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::ContactList;
+    use crate::math::DVec2;
+
+    #[test]
+    fn apgd_answers_hold_no_pull() {
+        // One pair barely overlapping, started from a large separation: the momentum carries the
+        // extrapolated separation below zero just as the gap comes within the tolerance. A pull
+        // is no answer: the solve goes on to the small push the overlap needs.
+        let (r, m) = ([1.0, 1.0], [1.0, 1.0]);
+        let contacts = ContactList::all_pairs(2);
+        let mut pulls_seen = 0;
+        for k in 1..=40 {
+            let overlap = 2.5e-4 * f64::from(k);
+            let x = [DVec2::ZERO, DVec2::new(2.0 - overlap, 0.0)];
+            let lin = Linearised::new(&x, &r, &m, &contacts);
+            for start in [0.5, 1.0, 2.0, 4.0] {
+                let mut mu = vec![start];
+                let solve = solve_apgd(&lin, &[0.0], &mut mu, 1e-2, 1000);
+                assert!(solve.converged);
+                if mu[0] < 0.0 {
+                    pulls_seen += 1;
+                }
+                let mut gap = [0.0];
+                lin.gaps_at(&mu, &[0.0], &mut gap);
+                assert!(gap[0] >= -1e-2, "overlap {} left", -gap[0]);
+            }
+        }
+        assert_eq!(pulls_seen, 0, "answers holding a pull");
     }
 }
