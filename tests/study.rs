@@ -238,3 +238,78 @@ fn a_colony_study_without_fine_runs_reads_the_packing_fraction() {
     );
     assert!(tmp.path().join("without/work_precision.png").is_file());
 }
+
+#[test]
+fn seeds_are_averaged_before_the_packing_fraction_is_extrapolated() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Three realisations of `φ(dt) = 0.86 − 0.3 dt^0.6`, offset by −0.001, 0 and +0.001: their
+    // means follow the power law exactly, and leaving one seed out shifts them by ±0.0005.
+    let part = tmp.path().join("part");
+    fs::create_dir(&part).unwrap();
+    let mut csv = String::from(
+        "time.dt,seed,steps,wall_time_s,error,reference,max_overlap,momentum,\
+         relaxation_iterations,dt,packing_fraction,least_displacement_distance\n",
+    );
+    for dt in [0.25f64, 0.125, 0.0625, 0.03125] {
+        for (seed, offset) in [(1, -0.001), (2, 0.0), (3, 0.001)] {
+            let phi = 0.86 - 0.3 * dt.powf(0.6) + offset;
+            csv += &format!("{dt},{seed},1,1,NaN,none,0,0,1,{dt},{phi},NaN\n");
+        }
+    }
+    fs::write(part.join("study.csv"), csv).unwrap();
+    let o = colony(
+        tmp.path(),
+        &["study", "--merge", "part", "--out", "merged"],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = fs::read_to_string(tmp.path().join("merged/study.md")).unwrap();
+    let mean = 0.86 - 0.3 * 0.03125f64.powf(0.6);
+    assert!(
+        md.contains(&format!("| all | 0.03125 | 3 | {mean:.4} | 0.0010 |")),
+        "{md}"
+    );
+    assert!(
+        md.contains(&format!(
+            "| all | 3 | 0.60 | 0.8600 | {mean:.4} | {:.4} | 0.8595–0.8605 |",
+            0.86 - mean
+        )),
+        "{md}"
+    );
+
+    // A real study: seeds vary as any field does, and each mean is the mean of the rows.
+    let scen = repo("scenarios/colony_small_2d.json");
+    let o = colony(
+        tmp.path(),
+        &[
+            "study",
+            scen.to_str().unwrap(),
+            "--vary",
+            "time.dt=0.0625,0.03125,0.015625",
+            "--vary",
+            "seed=1,2",
+            "--no-fine-run",
+            "--out",
+            "real",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = fs::read_to_string(tmp.path().join("real/study.csv")).unwrap();
+    let md = fs::read_to_string(tmp.path().join("real/study.md")).unwrap();
+    for dt in ["0.0625", "0.03125", "0.015625"] {
+        let phis: Vec<f64> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|f| f[0] == dt)
+            .map(|f| f[10].parse().unwrap())
+            .collect();
+        assert_eq!(phis.len(), 2);
+        let mean = (phis[0] + phis[1]) / 2.0;
+        assert!(
+            md.contains(&format!("| all | {dt} | 2 | {mean:.4} |")),
+            "{dt}: {md}"
+        );
+    }
+}

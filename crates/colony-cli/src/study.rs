@@ -401,6 +401,12 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
             .expect("write");
         }
     }
+    // Realisations: with the seed varied too, the means over seeds.
+    if let (Some(dt), Some(seed)) = (dt_column, paths.iter().position(|p| p == "seed"))
+        && rows.iter().any(|r| r.reference != "closed_form")
+    {
+        md.push_str(&seed_averages(paths, rows, dt, seed));
+    }
     write_atomic(&out.join("study.md"), md.as_bytes())?;
     // The legends go where the curves are not: a colony's packing fraction rises with the
     // wall time and falls with dt.
@@ -468,6 +474,116 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
     let tmp = crate::output::temporary_name(&png);
     plot::save_panels(&tmp, (1400, 600), (1, 2), &panels).map_err(CliError::Io)?;
     std::fs::rename(&tmp, &png).map_err(|e| CliError::Io(format!("{}: {e}", png.display())))
+}
+
+/// The packing fraction averaged over the seeds at each `dt`, for every combination of the other
+/// variables, and the Richardson extrapolation of the means (one realisation's extrapolation
+/// is at the mercy of its round-off: `docs/accuracy.md`). With three seeds or more, the
+/// extrapolation is repeated leaving each seed out in turn, and the range of those limits is
+/// the table's measure of how well the seeds pin it.
+fn seed_averages(paths: &[String], rows: &[StudyRow], dt: usize, seed: usize) -> String {
+    // Group → seed → (dt, φ) points.
+    let mut groups: BTreeMap<String, BTreeMap<String, Vec<(f64, f64)>>> = BTreeMap::new();
+    for r in rows {
+        let key: Vec<String> = paths
+            .iter()
+            .zip(&r.values)
+            .enumerate()
+            .filter(|(k, _)| *k != dt && *k != seed)
+            .map(|(_, (p, v))| format!("{p}={v}"))
+            .collect();
+        let name = if key.is_empty() {
+            "all".into()
+        } else {
+            key.join(", ")
+        };
+        groups
+            .entry(name)
+            .or_default()
+            .entry(r.values[seed].clone())
+            .or_default()
+            .push((r.dt, r.packing_fraction));
+    }
+    // Mean and sample standard deviation at each dt over the seeds that reached it.
+    let pooled = |seeds: &BTreeMap<String, Vec<(f64, f64)>>, leave_out: Option<&String>| {
+        let mut at: Vec<(f64, Vec<f64>)> = Vec::new();
+        for (name, points) in seeds {
+            if Some(name) == leave_out {
+                continue;
+            }
+            for &(h, v) in points.iter().filter(|(_, v)| v.is_finite()) {
+                match at.iter_mut().find(|(g, _)| *g == h) {
+                    Some((_, vs)) => vs.push(v),
+                    None => at.push((h, vec![v])),
+                }
+            }
+        }
+        at.sort_by(|a, b| b.0.total_cmp(&a.0));
+        at
+    };
+    let mut md = String::from(
+        "\n## Packing fraction averaged over seeds\n\nAt each dt, the mean over the seeds and \
+         the sample standard deviation between them:\n\n| variant | dt | seeds | mean φ | \
+         standard deviation |\n|---|---|---|---|---|\n",
+    );
+    let mut fits = String::from(
+        "\nRichardson extrapolation of the means through the three smallest dt (— where they do \
+         not converge monotonically), and the range of its limit with each seed left out in \
+         turn (three seeds or more):\n\n| variant | seeds | observed order | φ₀ (dt → 0) | mean \
+         φ at the smallest dt | φ₀ − φ | φ₀, one seed left out |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (name, seeds) in &groups {
+        let at = pooled(seeds, None);
+        for (h, vs) in &at {
+            let n = vs.len() as f64;
+            let mean = vs.iter().sum::<f64>() / n;
+            let sd = if vs.len() > 1 {
+                (vs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                f64::NAN
+            };
+            writeln!(md, "| {name} | {h} | {} | {mean:.4} | {sd:.4} |", vs.len()).expect("write");
+        }
+        let means = |at: &[(f64, Vec<f64>)]| -> Vec<(f64, f64)> {
+            at.iter()
+                .map(|(h, vs)| (*h, vs.iter().sum::<f64>() / vs.len() as f64))
+                .collect()
+        };
+        let spread = if seeds.len() >= 3 {
+            let limits: Vec<f64> = seeds
+                .keys()
+                .filter_map(|s| richardson(&means(&pooled(seeds, Some(s)))))
+                .map(|e| e.limit)
+                .collect();
+            if limits.len() == seeds.len() {
+                let lo = limits.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = limits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                format!("{lo:.4}–{hi:.4}")
+            } else {
+                "—".into()
+            }
+        } else {
+            "—".into()
+        };
+        match richardson(&means(&at)) {
+            Some(e) => writeln!(
+                fits,
+                "| {name} | {} | {:.2} | {:.4} | {:.4} | {:.4} | {spread} |",
+                seeds.len(),
+                e.order,
+                e.limit,
+                e.finest,
+                e.limit - e.finest
+            ),
+            None => writeln!(
+                fits,
+                "| {name} | {} | — | — | — | — | {spread} |",
+                seeds.len()
+            ),
+        }
+        .expect("write");
+    }
+    md + &fits
 }
 
 /// Joins the `study.csv` of each part into `out` (and redraws `study.md` and the plot).
