@@ -135,7 +135,26 @@ fn every_stress_scene_has_its_documented_outcome() {
             }
         }
     }
-    assert_eq!(seen, 13, "a stress scene without an expected outcome");
+    assert_eq!(seen, 14, "a stress scene without an expected outcome");
+}
+
+/// The largest overlap over every pair of discs, not only the candidate list's.
+fn overlap_over_all_pairs(grains: &[Value]) -> f64 {
+    let p: Vec<[f64; 3]> = grains
+        .iter()
+        .map(|g| {
+            let c = |a: usize| g["position"][a].as_f64().unwrap();
+            [c(0), c(1), g["radius"].as_f64().unwrap()]
+        })
+        .collect();
+    let mut worst: f64 = 0.0;
+    for a in 0..p.len() {
+        for b in a + 1..p.len() {
+            let d = (p[a][0] - p[b][0]).hypot(p[a][1] - p[b][1]);
+            worst = worst.max(p[a][2] + p[b][2] - d);
+        }
+    }
+    worst
 }
 
 fn check(name: &str, s: &Value, grains: &[Value]) {
@@ -179,18 +198,36 @@ fn check(name: &str, s: &Value, grains: &[Value]) {
             assert_eq!(grains.len(), 300);
             let iterations = s["relaxation_iterations"].as_u64().unwrap();
             assert!(iterations <= 200, "{iterations} iterations");
-            let p: Vec<[f64; 3]> = (0..grains.len())
-                .map(|k| [x(k, 0), x(k, 1), grains[k]["radius"].as_f64().unwrap()])
-                .collect();
-            let mut worst: f64 = 0.0;
-            for a in 0..p.len() {
-                for b in a + 1..p.len() {
-                    let d = (p[a][0] - p[b][0]).hypot(p[a][1] - p[b][1]);
-                    worst = worst.max(p[a][2] + p[b][2] - d);
-                }
-            }
+            let worst = overlap_over_all_pairs(grains);
             assert!(worst <= 1e-3, "overlap over all pairs {worst}");
             assert!(overlap <= 1e-3, "overlap {overlap}");
+        }
+        "jam_doubling" => {
+            // Every radius of a jammed hexagonal patch doubles in one step. The answer is the
+            // patch dilated twofold about its centre of mass, every neighbour pair exactly
+            // touching (docs/closed_form.md): measured 4.4e-9 away, in 4 factorisations.
+            let scene = json(&repo("scenarios/stress/jam_doubling.json"));
+            let start: Vec<[f64; 2]> = scene["grains"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|g| [0, 1].map(|a| g["position"][a].as_f64().unwrap()))
+                .collect();
+            assert_eq!(grains.len(), start.len());
+            let n = start.len() as f64;
+            let c = [0, 1].map(|a| start.iter().map(|p| p[a]).sum::<f64>() / n);
+            let off = (0..grains.len())
+                .map(|k| {
+                    let [ex, ey] = [0, 1].map(|a| c[a] + 2.0 * (start[k][a] - c[a]));
+                    (x(k, 0) - ex).hypot(x(k, 1) - ey)
+                })
+                .fold(0.0, f64::max);
+            assert!(off <= 1e-6, "{off} from the twofold dilation");
+            let factorisations = s["relaxation_iterations"].as_u64().unwrap();
+            assert!(factorisations <= 10, "{factorisations} factorisations");
+            assert!(grains.iter().all(|g| g["radius"] == 1.0));
+            let worst = overlap_over_all_pairs(grains);
+            assert!(worst <= 5e-7, "overlap over all pairs {worst}");
         }
         "t_end_before_dt" => {
             assert_eq!(s["steps"], 1);
