@@ -313,3 +313,59 @@ fn seeds_are_averaged_before_the_packing_fraction_is_extrapolated() {
         );
     }
 }
+
+#[test]
+fn a_malformed_part_is_bad_input_and_an_old_one_merges() {
+    let tmp = tempfile::tempdir().unwrap();
+    let header = "time.dt,steps,wall_time_s,error,reference,max_overlap,momentum,\
+                  relaxation_iterations,dt,packing_fraction,least_displacement_distance";
+    let merge = |csv: &str| {
+        let part = tmp.path().join("part");
+        fs::create_dir_all(&part).unwrap();
+        fs::write(part.join("study.csv"), csv).unwrap();
+        let o = colony(
+            tmp.path(),
+            &["study", "--merge", "part", "--out", "merged"],
+            None,
+        );
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    for (csv, expected) in [
+        (
+            "time.dt,steps\n0.1,3\n".to_string(),
+            "line 1: not a study's header",
+        ),
+        (
+            format!("{header}\n0.1,3,1,NaN,none,0,0,1,0.1\n"),
+            "line 2: 9 fields where the header has 11",
+        ),
+        (
+            format!("{header}\n0.1,3,fast,NaN,none,0,0,1,0.1,0.8,NaN\n"),
+            "line 2: wall_time_s: \"fast\" is not a number",
+        ),
+        (
+            format!(
+                "{header}\n0.1,3,1,NaN,none,0,0,1,0.1,0.8,NaN\n0.1,-3,1,NaN,none,0,0,1,0.1,0.8,NaN\n"
+            ),
+            "line 3: steps: \"-3\" is not a count",
+        ),
+    ] {
+        let (code, err) = merge(&csv);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("study.csv") && err.contains(expected), "{err}");
+    }
+    // A study written before the packing fraction was added ends at `dt`.
+    let (code, err) = merge(
+        "time.dt,steps,wall_time_s,error,reference,max_overlap,momentum,relaxation_iterations,dt\n\
+         0.1,3,1,2e-3,fine_run,0,0,1,0.1\n",
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let csv = fs::read_to_string(tmp.path().join("merged/study.csv")).unwrap();
+    assert_eq!(
+        csv,
+        format!("{header}\n0.1,3,1,2e-3,fine_run,0e0,0e0,1,0.1,NaN,NaN\n")
+    );
+}

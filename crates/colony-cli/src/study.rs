@@ -586,10 +586,26 @@ fn seed_averages(paths: &[String], rows: &[StudyRow], dt: usize, seed: usize) ->
     md + &fits
 }
 
+/// How many of [`FIXED`]'s columns end `header`: all of them, or, in a study written before
+/// the packing fraction was added, those up to `dt` (the rest are read as NaN); `None` if it
+/// is not a study's header.
+fn known_columns(header: &[String]) -> Option<usize> {
+    let oldest = FIXED
+        .iter()
+        .position(|c| *c == "dt")
+        .expect("a fixed column")
+        + 1;
+    (oldest..=FIXED.len())
+        .rev()
+        .find(|&k| header.len() >= k && header[header.len() - k..] == FIXED[..k])
+}
+
 /// Joins the `study.csv` of each part into `out` (and redraws `study.md` and the plot).
 ///
 /// # Errors
-/// [`CliError::Input`] if a part is missing or the parts' columns differ.
+/// [`CliError::Input`] if a part is missing, its columns are not a study's, they differ from the
+/// first part's, or a row has the wrong number of fields or a number that does not parse (the
+/// message names the file, the line and the column).
 pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
     let mut header: Option<Vec<String>> = None;
     let mut rows = Vec::new();
@@ -597,44 +613,75 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
         let path = dir.join("study.csv");
         let text = std::fs::read_to_string(&path)
             .map_err(|e| CliError::Input(format!("{}: cannot read: {e}", path.display())))?;
-        let mut lines = text.lines();
+        let bad = |line: usize, what: String| {
+            CliError::Input(format!("{}: line {line}: {what}", path.display()))
+        };
+        let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l));
         let h: Vec<String> = lines
             .next()
-            .unwrap_or_default()
-            .split(',')
-            .map(String::from)
-            .collect();
+            .map(|(_, l)| l.split(',').map(String::from).collect())
+            .unwrap_or_default();
+        let Some(known) = known_columns(&h) else {
+            return Err(bad(
+                1,
+                format!(
+                    "not a study's header: the varied fields, then {}",
+                    FIXED.join(",")
+                ),
+            ));
+        };
+        let n = h.len() - known;
         if header.as_ref().is_some_and(|x| *x != h) {
             return Err(CliError::Input(format!(
                 "{}: columns differ from the first part",
                 path.display()
             )));
         }
-        let n = h.len() - FIXED.len();
-        for line in lines {
+        for (number, line) in lines.filter(|(_, l)| !l.is_empty()) {
             let f: Vec<&str> = line.split(',').collect();
+            if f.len() != h.len() {
+                return Err(bad(
+                    number,
+                    format!("{} fields where the header has {}", f.len(), h.len()),
+                ));
+            }
             let num = |k: usize| {
-                f.get(n + k)
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .unwrap_or(f64::NAN)
+                if k >= known {
+                    return Ok(f64::NAN);
+                }
+                f[n + k].parse::<f64>().map_err(|_| {
+                    bad(
+                        number,
+                        format!("{}: {:?} is not a number", FIXED[k], f[n + k]),
+                    )
+                })
+            };
+            let count = |k: usize| {
+                f[n + k].parse::<u64>().map_err(|_| {
+                    bad(
+                        number,
+                        format!("{}: {:?} is not a count", FIXED[k], f[n + k]),
+                    )
+                })
             };
             rows.push(StudyRow {
                 values: f[..n].iter().map(|v| v.replace(';', ",")).collect(),
-                steps: num(0) as u64,
-                wall_time_s: num(1),
-                error: num(2),
-                reference: f.get(n + 3).unwrap_or(&"").to_string(),
-                max_overlap: num(4),
-                momentum: num(5),
-                relaxation_iterations: num(6) as u64,
-                dt: num(7),
-                packing_fraction: num(8),
-                least_displacement_distance: num(9),
+                steps: count(0)?,
+                wall_time_s: num(1)?,
+                error: num(2)?,
+                reference: f[n + 3].to_string(),
+                max_overlap: num(4)?,
+                momentum: num(5)?,
+                relaxation_iterations: count(6)?,
+                dt: num(7)?,
+                packing_fraction: num(8)?,
+                least_displacement_distance: num(9)?,
             });
         }
         header = Some(h);
     }
     let header = header.ok_or_else(|| CliError::Input("--merge: no parts".into()))?;
-    let paths: Vec<String> = header[..header.len() - FIXED.len()].to_vec();
+    let fixed = known_columns(&header).expect("checked when read");
+    let paths: Vec<String> = header[..header.len() - fixed].to_vec();
     write_outputs(out, &paths, &rows)
 }
