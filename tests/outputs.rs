@@ -107,6 +107,25 @@ fn render_draws_any_field_and_rejects_unknown_ones() {
     let o = colony(tmp.path(), &["render", "nowhere"], None);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no final.json"));
+    // A grain whose radius or position is not a number is named, not drawn as zero.
+    let fin = tmp.path().join("o/final.json");
+    let mut doc: Value = serde_json::from_str(&fs::read_to_string(&fin).unwrap()).unwrap();
+    doc["grains"][1]["radius"] = "big".into();
+    fs::write(&fin, doc.to_string()).unwrap();
+    let o = colony(tmp.path(), &["render", "o"], None);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("final.json: grains[1].radius: not a number"),
+        "{err}"
+    );
+    doc["grains"][1]["radius"] = 0.5.into();
+    doc["grains"][1]["position"][1] = Value::Null;
+    fs::write(&fin, doc.to_string()).unwrap();
+    let o = colony(tmp.path(), &["render", "o"], None);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("grains[1].position[1]: not a number"), "{err}");
 }
 
 #[test]

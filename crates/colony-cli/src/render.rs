@@ -52,7 +52,23 @@ pub fn render(dir: &Path, field: &str, out: Option<&Path>) -> Result<Vec<PathBuf
         let pos = g["position"]
             .as_array()
             .ok_or_else(|| bad(&format!("grains[{k}].position missing")))?;
-        let c = |i: usize| pos.get(i).and_then(Value::as_f64).unwrap_or(0.0);
+        let c = |i: usize| {
+            pos.get(i)
+                .and_then(Value::as_f64)
+                .ok_or_else(|| bad(&format!("grains[{k}].position[{i}]: not a number")))
+        };
+        let (x, y) = (c(0)?, c(1)?);
+        let radius = g["radius"]
+            .as_f64()
+            .filter(|r| *r >= 0.0)
+            .ok_or_else(|| bad(&format!("grains[{k}].radius: not a number ≥ 0")))?;
+        // The colouring field, where the grain has it (a founder has no parent).
+        let number = |name: &str, absent: f64| match &g[name] {
+            Value::Null => Ok(absent),
+            v => v
+                .as_f64()
+                .ok_or_else(|| bad(&format!("grains[{k}].{name}: not a number"))),
+        };
         let speed = g["velocity"].as_array().map_or(0.0, |v| {
             v.iter()
                 .filter_map(Value::as_f64)
@@ -61,14 +77,14 @@ pub fn render(dir: &Path, field: &str, out: Option<&Path>) -> Result<Vec<PathBuf
                 .sqrt()
         });
         let value = match field {
-            "generation" => g["generation"].as_f64().unwrap_or(0.0),
-            "radius" => g["radius"].as_f64().unwrap_or(0.0),
-            "mass" => g["mass"].as_f64().unwrap_or(0.0),
+            "generation" => number("generation", 0.0)?,
+            "radius" => radius,
+            "mass" => number("mass", 0.0)?,
             "speed" => speed,
-            "parent" => g["parent"].as_f64().unwrap_or(-1.0),
-            _ => g["id"].as_f64().unwrap_or(k as f64),
+            "parent" => number("parent", -1.0)?,
+            _ => number("id", k as f64)?,
         };
-        rows.push((c(0), c(1), g["radius"].as_f64().unwrap_or(0.0), value));
+        rows.push((x, y, radius, value));
     }
     let (lo, hi) = rows
         .iter()
