@@ -279,10 +279,17 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         good["warm_start"][0].as_array().unwrap().len() > 1,
         "pgs keeps separations"
     );
-    let corruptions: [(&str, fn(&mut Value, usize)); 4] = [
+    let corruptions: [(&str, fn(&mut Value, usize)); 6] = [
         ("contact_build.order is not a permutation", |v, _| {
             let order = v["contact_build"]["order"].as_array_mut().unwrap();
             order[1] = order[0].clone();
+        }),
+        // A build record with fewer radii than positions panicked in the grid before session 11.
+        ("but 1 radii", |v, _| {
+            v["contact_build"]["radii"] = serde_json::json!([0.5]);
+        }),
+        ("contact_build.radii[0] is -1", |v, _| {
+            v["contact_build"]["radii"][0] = serde_json::json!(-1.0);
         }),
         ("warm_start holds", |v, _| {
             v["warm_start"][1].as_array_mut().unwrap().pop();
@@ -305,6 +312,10 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{message}: resumed");
         assert!(err.contains(message), "{message}: {err}");
+        assert!(
+            err.contains(&format!("bad{k}.json: ")),
+            "names the file: {err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
         assert!(!out.join("final.json").exists(), "{message}: wrote outputs");
     }

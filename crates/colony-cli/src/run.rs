@@ -212,8 +212,8 @@ pub fn resume_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError>
     let dir = out.map_or_else(|| source.clone(), Path::to_path_buf);
     install_interrupt_handler();
     let failure = match cp.scenario.dimension {
-        2 => resume::<DVec2>(&cp, &source, &dir)?.failure,
-        _ => resume::<DVec3>(&cp, &source, &dir)?.failure,
+        2 => resume::<DVec2>(&cp, path, &source, &dir)?.failure,
+        _ => resume::<DVec3>(&cp, path, &source, &dir)?.failure,
     };
     match failure {
         Some(f) => Err(CliError::Physical(format!("{}: {f}", path.display()))),
@@ -221,8 +221,14 @@ pub fn resume_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError>
     }
 }
 
-fn resume<V: Vector>(cp: &Checkpoint, source: &Path, dir: &Path) -> Result<RunResult<V>, CliError> {
-    let sim = Simulation::<V>::resume(cp).map_err(|e| CliError::Input(e.to_string()))?;
+fn resume<V: Vector>(
+    cp: &Checkpoint,
+    path: &Path,
+    source: &Path,
+    dir: &Path,
+) -> Result<RunResult<V>, CliError> {
+    let sim = Simulation::<V>::resume(cp)
+        .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
     std::fs::create_dir_all(dir).map_err(|e| CliError::Io(format!("{}: {e}", dir.display())))?;
     // The rows written before the checkpoint, from the finished or the interrupted file.
     let earlier = [

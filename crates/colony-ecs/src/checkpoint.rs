@@ -305,6 +305,20 @@ impl<V: Vector> Simulation<V> {
                     .iter()
                     .map(|x| vec_of::<V>(x, "a build position"))
                     .collect::<Result<Vec<V>, _>>()?;
+                // The record is of the grains at the last rebuild (none before the first).
+                if positions.len() != b.radii.len() {
+                    return Err(SetupError(format!(
+                        "checkpoint: contact_build holds {} positions but {} radii",
+                        positions.len(),
+                        b.radii.len()
+                    )));
+                }
+                if let Some(k) = b.radii.iter().position(|r| !(r.is_finite() && *r >= 0.0)) {
+                    return Err(SetupError(format!(
+                        "checkpoint: contact_build.radii[{k}] is {}, not a finite radius ≥ 0",
+                        b.radii[k]
+                    )));
+                }
                 let list = ContactList::new(
                     positions.len(),
                     grid_pairs(&positions, &b.radii, params.skin()),
