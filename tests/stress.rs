@@ -135,23 +135,27 @@ fn every_stress_scene_has_its_documented_outcome() {
             }
         }
     }
-    assert_eq!(seen, 14, "a stress scene without an expected outcome");
+    assert_eq!(seen, 15, "a stress scene without an expected outcome");
 }
 
-/// The largest overlap over every pair of discs, not only the candidate list's.
+/// The largest overlap over every pair of grains (discs or spheres), not only the candidate
+/// list's.
 fn overlap_over_all_pairs(grains: &[Value]) -> f64 {
-    let p: Vec<[f64; 3]> = grains
+    let p: Vec<([f64; 3], f64)> = grains
         .iter()
         .map(|g| {
-            let c = |a: usize| g["position"][a].as_f64().unwrap();
-            [c(0), c(1), g["radius"].as_f64().unwrap()]
+            let c = |a: usize| g["position"][a].as_f64().unwrap_or(0.0);
+            ([c(0), c(1), c(2)], g["radius"].as_f64().unwrap())
         })
         .collect();
     let mut worst: f64 = 0.0;
     for a in 0..p.len() {
         for b in a + 1..p.len() {
-            let d = (p[a][0] - p[b][0]).hypot(p[a][1] - p[b][1]);
-            worst = worst.max(p[a][2] + p[b][2] - d);
+            let d = (0..3)
+                .map(|k| (p[a].0[k] - p[b].0[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            worst = worst.max(p[a].1 + p[b].1 - d);
         }
     }
     worst
@@ -202,32 +206,43 @@ fn check(name: &str, s: &Value, grains: &[Value]) {
             assert!(worst <= 1e-3, "overlap over all pairs {worst}");
             assert!(overlap <= 1e-3, "overlap {overlap}");
         }
-        "jam_doubling" => {
-            // Every radius of a jammed hexagonal patch doubles in one step. The answer is the
-            // patch dilated twofold about its centre of mass, every neighbour pair exactly
-            // touching (docs/closed_form.md): measured 4.4e-9 away, in 4 factorisations.
-            let scene = json(&repo("scenarios/stress/jam_doubling.json"));
-            let start: Vec<[f64; 2]> = scene["grains"]
+        "jam_doubling" | "jam_doubling_3d" => {
+            // Every radius of a jammed lattice (hexagonal discs; face-centred cubic spheres)
+            // doubles in one step. The answer is the lattice dilated twofold about its centre of
+            // mass, every neighbour pair exactly touching (docs/closed_form.md): measured 4.4e-9
+            // away in 4 factorisations of `interior_point` in 2-D, 1.8e-6 in 273 iterations of
+            // `apgd` in 3-D (both stop at the overlap tolerance, 5e-7).
+            let scene = json(&repo(&format!("scenarios/stress/{name}.json")));
+            let start: Vec<Vec<f64>> = scene["grains"]
                 .as_array()
                 .unwrap()
                 .iter()
-                .map(|g| [0, 1].map(|a| g["position"][a].as_f64().unwrap()))
+                .map(|g| {
+                    let p = g["position"].as_array().unwrap();
+                    p.iter().map(|c| c.as_f64().unwrap()).collect()
+                })
                 .collect();
             assert_eq!(grains.len(), start.len());
+            let dim = start[0].len();
             let n = start.len() as f64;
-            let c = [0, 1].map(|a| start.iter().map(|p| p[a]).sum::<f64>() / n);
+            let c: Vec<f64> = (0..dim)
+                .map(|a| start.iter().map(|p| p[a]).sum::<f64>() / n)
+                .collect();
             let off = (0..grains.len())
                 .map(|k| {
-                    let [ex, ey] = [0, 1].map(|a| c[a] + 2.0 * (start[k][a] - c[a]));
-                    (x(k, 0) - ex).hypot(x(k, 1) - ey)
+                    (0..dim)
+                        .map(|a| (x(k, a) - (c[a] + 2.0 * (start[k][a] - c[a]))).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
                 })
                 .fold(0.0, f64::max);
-            assert!(off <= 1e-6, "{off} from the twofold dilation");
-            let factorisations = s["relaxation_iterations"].as_u64().unwrap();
-            assert!(factorisations <= 10, "{factorisations} factorisations");
+            let (bound, work) = if dim == 2 { (1e-6, 10) } else { (1e-5, 1000) };
+            assert!(off <= bound, "{name}: {off} from the twofold dilation");
+            let iterations = s["relaxation_iterations"].as_u64().unwrap();
+            assert!(iterations <= work, "{name}: {iterations} iterations");
             assert!(grains.iter().all(|g| g["radius"] == 1.0));
             let worst = overlap_over_all_pairs(grains);
-            assert!(worst <= 5e-7, "overlap over all pairs {worst}");
+            assert!(worst <= 5e-7, "{name}: overlap over all pairs {worst}");
         }
         "t_end_before_dt" => {
             assert_eq!(s["steps"], 1);
