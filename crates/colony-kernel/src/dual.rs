@@ -226,9 +226,9 @@ pub(crate) fn test(mu: &[f64], gap: &[f64]) -> (f64, f64) {
 /// the extrapolated separations `y`, the gaps, then (fused) the convergence test, the projected
 /// step and the restart test, and the extrapolation.
 ///
-/// A converged answer holds no negative separation. One that ran out of `budget` is the last
-/// extrapolated point, which may (the interior-point warm start clips it; a relaxation that runs
-/// out fails its step).
+/// A converged answer holds no negative separation (a pull). One that ran out of `budget` is
+/// the last extrapolated point, which may hold some: the interior-point warm start clips them,
+/// and a relaxation that runs out fails its step.
 pub(crate) fn solve_apgd<V: Vector>(
     lin: &Linearised<'_, V>,
     applied: &[f64],
