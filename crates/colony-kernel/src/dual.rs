@@ -15,7 +15,8 @@
 //! whose gradient is `ρ ∘ gap`. Both solvers stop on the same test as `Pgs`: no overlap above the
 //! tolerance and no pair holding a separation with a gap above it (complementarity).
 //!
-//! * `Apgd`: Nesterov-accelerated projected gradient in `μ` with gradient restarts.
+//! * `Apgd`: Nesterov-accelerated projected gradient in `μ` with gradient restarts. Its test
+//!   runs at the extrapolated point, which also has to hold no negative separation (a pull).
 //! * `Mprgp`: Dostál's *modified proportioning with reduced gradient projections*, conjugate
 //!   gradients on the face of the free pairs (`μ > 0`), expansion steps (a projected gradient
 //!   step once CG would cross a bound) and proportioning steps (release pairs whose gradient asks
