@@ -1,4 +1,5 @@
-//! The scenario loader on arbitrary input: bytes, JSON values, and mutations of a real scenario.
+//! The scenario loader on arbitrary input: bytes, JSON values, and mutations of a real scenario;
+//! and the checkpoint loader on mutations of a real checkpoint.
 //! No input may panic, hang or allocate without bound; an accepted scenario sets up and steps.
 //! Runs a fixed number of cases from a fixed seed, so CI time is bounded; the hand-made corpus of
 //! awkward inputs is `tests/fuzz_corpus/`, and proptest keeps any failure it finds in
@@ -7,6 +8,7 @@
 mod common;
 
 use colony::ecs::Simulation;
+use colony::ecs::checkpoint::Checkpoint;
 use colony::kernel::{DVec2, DVec3};
 use colony::scenario::Scenario;
 use proptest::prelude::*;
@@ -110,6 +112,96 @@ fn arbitrary_json_values_never_panic() {
         .unwrap();
 }
 
+/// Walks `v` to a pseudo-random node (`pick`) and replaces it: a number is scaled by `factor`
+/// for two `kind`s in three (the most common kind of bad value), anything else by `replacement`.
+fn mutate(v: &mut Value, pick: u64, replacement: Value, factor: f64, kind: u8) {
+    let mut node = v;
+    let mut choice = pick;
+    loop {
+        let len = match node {
+            Value::Object(m) => m.len(),
+            Value::Array(a) => a.len(),
+            _ => 0,
+        };
+        if len == 0 || choice.is_multiple_of(3) {
+            break;
+        }
+        let k = (choice as usize / 3) % len;
+        choice /= 7;
+        node = match node {
+            Value::Object(m) => m.values_mut().nth(k).unwrap(),
+            Value::Array(a) => &mut a[k],
+            _ => unreachable!(),
+        };
+    }
+    match (kind, node.as_f64()) {
+        (0 | 1, Some(x)) => {
+            *node = serde_json::Number::from_f64(x * factor).map_or(Value::Null, Value::Number);
+        }
+        _ => *node = replacement,
+    }
+}
+
+/// Scale factors for numbers: zero, sign flips, tiny and huge, and anything in between.
+fn factors() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(0.0),
+        Just(-1.0),
+        Just(0.5),
+        Just(2.0),
+        Just(1e-300),
+        Just(1e300),
+        -10.0..10.0f64
+    ]
+}
+
+/// A real checkpoint (a budding 2-D colony on the grid, with a warm start and a build record)
+/// with one value replaced: refused with an error, or resumed and stepped, never a panic.
+#[test]
+fn mutated_checkpoints_never_panic() {
+    let scenario = Scenario::from_json(
+        &std::fs::read_to_string(common::repo("scenarios/colony_small_2d.json")).unwrap(),
+        "colony_small_2d.json",
+    )
+    .unwrap();
+    let mut sim = Simulation::<DVec2>::new(&scenario).unwrap();
+    for _ in 0..160 {
+        sim.step().unwrap();
+    }
+    let base = serde_json::to_value(sim.checkpoint(&scenario, 160)).unwrap();
+    assert!(
+        base["contact_build"]["order"].as_array().unwrap().len() > 2
+            && base["warm_start"][0].as_array().unwrap().len() > 2,
+        "a checkpoint with a build record and a warm start"
+    );
+    let strategy = (any::<u64>(), json_value(), factors(), 0..3u8);
+    let resumed = std::cell::Cell::new(0u32);
+    runner(2000)
+        .run(&strategy, |(pick, replacement, factor, kind)| {
+            let mut v = base.clone();
+            mutate(&mut v, pick, replacement, factor, kind);
+            let Ok(cp) = serde_json::from_value::<Checkpoint>(v) else {
+                return Ok(());
+            };
+            let stepped = match cp.scenario.dimension {
+                2 => Simulation::<DVec2>::resume(&cp)
+                    .map(|mut s| (0..5).take_while(|_| s.step().is_ok()).count()),
+                _ => Simulation::<DVec3>::resume(&cp)
+                    .map(|mut s| (0..5).take_while(|_| s.step().is_ok()).count()),
+            };
+            if stepped.is_ok() {
+                resumed.set(resumed.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert!(
+        resumed.get() > 50,
+        "only {} mutated checkpoints were resumed",
+        resumed.get()
+    );
+}
+
 /// The paper scenario with one value replaced at a random place by a random value.
 #[test]
 fn mutated_scenarios_never_panic() {
@@ -118,48 +210,12 @@ fn mutated_scenarios_never_panic() {
         &std::fs::read_to_string(common::repo("scenarios/colony_small_2d.json")).unwrap(),
     )
     .unwrap();
-    let factors = prop_oneof![
-        Just(0.0),
-        Just(-1.0),
-        Just(0.5),
-        Just(2.0),
-        Just(1e-300),
-        Just(1e300),
-        -10.0..10.0f64
-    ];
-    let strategy = (any::<bool>(), any::<u64>(), json_value(), factors, 0..3u8);
+    let strategy = (any::<bool>(), any::<u64>(), json_value(), factors(), 0..3u8);
     let accepted = std::cell::Cell::new(0u32);
     runner(1500)
         .run(&strategy, |(which, pick, replacement, factor, kind)| {
             let mut v = if which { base.clone() } else { colony.clone() };
-            // Walk to a pseudo-random node and replace it.
-            let mut node = &mut v;
-            let mut choice = pick;
-            loop {
-                let len = match node {
-                    Value::Object(m) => m.len(),
-                    Value::Array(a) => a.len(),
-                    _ => 0,
-                };
-                if len == 0 || choice % 3 == 0 {
-                    break;
-                }
-                let k = (choice as usize / 3) % len;
-                choice /= 7;
-                node = match node {
-                    Value::Object(m) => m.values_mut().nth(k).unwrap(),
-                    Value::Array(a) => &mut a[k],
-                    _ => unreachable!(),
-                };
-            }
-            match (kind, node.as_f64()) {
-                // Scale a number: the most common kind of bad value.
-                (0 | 1, Some(x)) => {
-                    *node =
-                        serde_json::Number::from_f64(x * factor).map_or(Value::Null, Value::Number);
-                }
-                _ => *node = replacement,
-            }
+            mutate(&mut v, pick, replacement, factor, kind);
             if exercise(&v.to_string()) {
                 accepted.set(accepted.get() + 1);
             }

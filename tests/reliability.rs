@@ -279,7 +279,11 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         good["warm_start"][0].as_array().unwrap().len() > 1,
         "pgs keeps separations"
     );
-    let corruptions: [(&str, fn(&mut Value, usize)); 6] = [
+    let corruptions: [(&str, fn(&mut Value, usize)); 7] = [
+        // Found by `tests/fuzz.rs`: it panicked in the first step's statistics.
+        ("contact_build missing", |v, _| {
+            v["contact_build"] = Value::Null;
+        }),
         ("contact_build.order is not a permutation", |v, _| {
             let order = v["contact_build"]["order"].as_array_mut().unwrap();
             order[1] = order[0].clone();

@@ -340,7 +340,17 @@ impl<V: Vector> Simulation<V> {
                 build.rebuilds = b.rebuilds;
                 list
             }
-            _ => ContactList::all_pairs(n),
+            None if params.grid => {
+                return Err(SetupError(
+                    "checkpoint: contact_build missing, but the scene detects contacts on the grid"
+                        .to_string(),
+                ));
+            }
+            _ => {
+                // All pairs, in table order: no order left from the set-up's own grains.
+                world.resource_mut::<KernelOrder>().0.clear();
+                ContactList::all_pairs(n)
+            }
         };
         world.resource_mut::<Contacts>().0 = contacts;
         sim.refresh_stats();
