@@ -1,5 +1,6 @@
 //! The scenario loader on arbitrary input: bytes, JSON values, and mutations of a real scenario;
-//! and the checkpoint loader on mutations of a real checkpoint.
+//! the checkpoint loader on mutations of a real checkpoint, and `study --merge` on mutations of a
+//! real `study.csv`.
 //! No input may panic, hang or allocate without bound; an accepted scenario sets up and steps.
 //! Runs a fixed number of cases from a fixed seed, so CI time is bounded; the hand-made corpus of
 //! awkward inputs is `tests/fuzz_corpus/`, and proptest keeps any failure it finds in
@@ -228,5 +229,64 @@ fn mutated_scenarios_never_panic() {
         accepted.get() > 50,
         "only {} mutated scenarios were accepted",
         accepted.get()
+    );
+}
+
+/// A real `study.csv` with one field replaced, a line dropped or the text cut short: `colony
+/// study --merge` refuses it with an error or redraws the study, never a panic.
+#[test]
+fn mutated_study_parts_never_panic() {
+    let base =
+        std::fs::read_to_string(common::repo("docs/studies/colony_dt_seeds/study.csv")).unwrap();
+    let fields = prop_oneof![
+        Just(String::new()),
+        Just("NaN".to_string()),
+        Just("-1".to_string()),
+        Just("1e999".to_string()),
+        Just("x".to_string()),
+        Just(",".to_string()),
+        Just("18446744073709551616".to_string()),
+        "[ -~]{0,12}",
+    ];
+    let strategy = (any::<usize>(), any::<usize>(), fields, 0..3u8);
+    let tmp = tempfile::tempdir().unwrap();
+    let part = tmp.path().join("part");
+    std::fs::create_dir(&part).unwrap();
+    let out = tmp.path().join("merged");
+    let (merged, refused) = (std::cell::Cell::new(0u32), std::cell::Cell::new(0u32));
+    runner(300)
+        .run(&strategy, |(line, field, replacement, kind)| {
+            let mut lines: Vec<String> = base.lines().map(String::from).collect();
+            let k = line % lines.len();
+            match kind {
+                0 => {
+                    let mut f: Vec<String> = lines[k].split(',').map(String::from).collect();
+                    let j = field % f.len();
+                    f[j] = replacement;
+                    lines[k] = f.join(",");
+                }
+                1 => {
+                    lines.remove(k);
+                }
+                _ => {
+                    let cut = field % (lines[k].len() + 1);
+                    lines[k].truncate(cut);
+                    lines.truncate(k + 1);
+                }
+            }
+            std::fs::write(part.join("study.csv"), lines.join("\n")).unwrap();
+            let cell = match colony::cli::study::merge(std::slice::from_ref(&part), &out) {
+                Ok(()) => &merged,
+                Err(_) => &refused,
+            };
+            cell.set(cell.get() + 1);
+            Ok(())
+        })
+        .unwrap();
+    assert!(
+        merged.get() > 10 && refused.get() > 10,
+        "{} merged, {} refused",
+        merged.get(),
+        refused.get()
     );
 }
