@@ -33,10 +33,12 @@ use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
 use crate::math::Vector;
 use crate::relaxation::shares;
 
-/// Work on fewer items runs on the calling thread: waking a second thread for a pass over a
-/// few thousand pairs costs more than the pass (measured: a quarter of the run in the
-/// scheduler at 4096 grains).
-const MIN_PARALLEL_LEN: usize = if cfg!(test) { 1024 } else { 32768 };
+/// Work on fewer items runs on the calling thread: below this, waking a second thread costs
+/// more than it saves. Chosen on `yeast_colony_3d.json` (`apgd`, 16 384 spheres) on two
+/// threads: 24.1 s against 33.6 s with the 32 768 it was before, the same output
+/// (`docs/performance.md`, "Contact detection and one sweep against N"); 8192 gained little,
+/// 1024 and 512 no more than this.
+const MIN_PARALLEL_LEN: usize = if cfg!(test) { 1024 } else { 2048 };
 /// Reductions sum chunks of this many terms, then the chunk sums in order.
 const CHUNK: usize = 4096;
 

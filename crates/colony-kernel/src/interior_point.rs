@@ -50,8 +50,9 @@
 //!
 //! **Determinism.** faer is built without its parallel feature and called with `Par::Seq`; the
 //! assembly and every pass over the pairs run in a fixed order. The answer is bit-identical
-//! whatever the thread count. This solver does not use the second core: faer's parallel dense
-//! kernels inside the supernodes were measured slower on colony matrices
+//! whatever the thread count. Only the warm start's `apgd` passes use the second core (its
+//! reductions are deterministic, [`crate::dual`]); the factorisations do not: faer's parallel
+//! dense kernels inside the supernodes were measured slower on colony matrices
 //! (`docs/performance.md`).
 
 use std::cell::RefCell;
