@@ -46,7 +46,11 @@
 //! on.
 //!
 //! **Sparsity.** The symbolic factorisation (AMD ordering, supernodes) depends only on the
-//! candidate pairs, so it is computed once per contact list and kept in [`Cache`].
+//! candidate pairs, so it is computed once per contact list and kept in [`Cache`], with the
+//! pattern of the matrix in that order: the assembly writes the values straight into it, and
+//! a factorisation calls faer's supernodal one directly instead of letting faer permute the
+//! matrix on every call (the same factor, bit for bit; 2–3 % off a colony's wall time,
+//! `docs/performance.md`).
 //!
 //! **Determinism.** faer is built without its parallel feature and called with `Par::Seq`; the
 //! assembly and every pass over the pairs run in a fixed order. The answer is bit-identical
@@ -60,10 +64,15 @@ use std::cell::RefCell;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::supernodal::{
+    SymbolicSupernodalCholesky, factorize_supernodal_numeric_llt,
+    factorize_supernodal_numeric_llt_scratch,
+};
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
+use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_unsorted};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
@@ -141,8 +150,16 @@ pub struct Cache {
     /// `u32` indices (faer takes any index type): half the memory of `usize` for the pattern
     /// and the symbolic factor; a problem too large for them has no cache, and the solve reports
     /// failure (the relaxation then goes on with `apgd`).
-    pattern: SymbolicSparseColMat<u32>,
     symbolic: SymbolicCholesky<u32>,
+    /// Where each grain's columns start in the lower triangle of `K = M + Σ ∇h ∇hᵀ` (in the
+    /// grains' order, the order [`Cache::assemble`] walks).
+    col_ptr: Vec<u32>,
+    /// The lower triangle of `P K Pᵀ` (`P` the fill-reducing order), which the supernodal
+    /// factorisation reads, and where each entry of `K`'s lower triangle lands in it: the
+    /// assembly writes the values in that order, so faer need not permute the matrix on every
+    /// factorisation.
+    permuted: SymbolicSparseColMat<u32>,
+    slot: Vec<u32>,
     /// Each pair's position among its first grain's pairs (that grain's off-diagonal block).
     rank: Vec<u32>,
 }
@@ -190,16 +207,27 @@ impl Cache {
             params,
         )
         .ok()?;
+        let (permuted, slot) = permute(&pattern, &symbolic)?;
         Some(Self {
             pairs: pairs.to_vec(),
             dim,
-            pattern,
             symbolic,
+            col_ptr: pattern.col_ptr().to_vec(),
+            permuted,
+            slot,
             rank,
         })
     }
 
-    /// The values of `M + Σ_p penalty_p ∇h_p ∇h_pᵀ` in the pattern's order.
+    /// The supernodal structure: `FORCE_SUPERNODAL` makes every factorisation supernodal.
+    fn supernodal(&self) -> &SymbolicSupernodalCholesky<u32> {
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => s,
+            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("checked by `permute`"),
+        }
+    }
+
+    /// The values of `M + Σ_p penalty_p ∇h_p ∇h_pᵀ`, in the order of the permuted pattern.
     fn assemble<V: Vector>(
         &self,
         lin: &Linearised<'_, V>,
@@ -207,9 +235,10 @@ impl Cache {
         penalty: &[f64],
     ) -> Vec<f64> {
         let d = self.dim;
-        let mut val = vec![0.0; self.pattern.row_idx().len()];
-        let col_ptr = self.pattern.col_ptr();
-        let diag = |a: usize, p: usize, q: usize| col_ptr[d * a + q] as usize + (p - q);
+        let mut val = vec![0.0; self.slot.len()];
+        let col_ptr = &self.col_ptr;
+        let slot = |e: usize| self.slot[e] as usize;
+        let diag = |a: usize, p: usize, q: usize| slot(col_ptr[d * a + q] as usize + (p - q));
         for (a, &m) in masses.iter().enumerate() {
             for q in 0..d {
                 val[diag(a, q, q)] = m;
@@ -229,12 +258,52 @@ impl Cache {
                 }
                 let base = col_ptr[d * i + q] as usize + (d - q) + self.rank[p] as usize * d;
                 for r in 0..d {
-                    val[base + r] -= k * n.component(r) * n.component(q);
+                    val[slot(base + r)] -= k * n.component(r) * n.component(q);
                 }
             }
         }
         val
     }
+}
+
+/// The lower triangle of `P K Pᵀ` for the pattern of `K` and the order `P` of `symbolic` (what
+/// faer's own `factorize_numeric_llt` computes on every call), and where each entry of
+/// `pattern` lands in it. `None` if the factorisation is not supernodal or the workspace cannot
+/// be allocated.
+fn permute(
+    pattern: &SymbolicSparseColMat<u32>,
+    symbolic: &SymbolicCholesky<u32>,
+) -> Option<(SymbolicSparseColMat<u32>, Vec<u32>)> {
+    if !matches!(symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)) {
+        return None;
+    }
+    let n = pattern.nrows();
+    let nnz = pattern.row_idx().len();
+    let Some(perm) = symbolic.perm() else {
+        return Some((pattern.clone(), (0..nnz as u32).collect()));
+    };
+    // Permute the entries' own indices, held exactly as `f64` (`nnz` < 2³²).
+    let index: Vec<f64> = (0..nnz).map(|k| k as f64).collect();
+    let mut new_val = vec![0.0; nnz];
+    let mut new_col_ptr = vec![0u32; n + 1];
+    let mut new_row_idx = vec![0u32; nnz];
+    let mut scratch = MemBuffer::try_new(permute_self_adjoint_scratch::<u32>(n)).ok()?;
+    permute_self_adjoint_to_unsorted(
+        &mut new_val,
+        &mut new_col_ptr,
+        &mut new_row_idx,
+        SparseColMatRef::new(pattern.as_ref(), &index),
+        perm,
+        Side::Lower,
+        Side::Lower,
+        MemStack::new(&mut scratch),
+    );
+    let mut slot = vec![0u32; nnz];
+    for (t, &k) in new_val.iter().enumerate() {
+        slot[k as usize] = t as u32;
+    }
+    let permuted = SymbolicSparseColMat::new_unsorted_checked(n, n, new_col_ptr, None, new_row_idx);
+    Some((permuted, slot))
 }
 
 /// The linearised problem in the grains' moves, with the data every pass needs.
@@ -285,27 +354,30 @@ impl<V: Vector> Problem<'_, '_, V> {
     /// definite (non-finite input) or its workspace cannot be allocated.
     fn factorise<'c>(&self, cache: &'c Cache, weight: &[f64]) -> Option<Factor<'c>> {
         let values = cache.assemble(self.lin, self.masses, weight);
-        let matrix = SparseColMatRef::new(cache.pattern.as_ref(), &values);
+        let matrix = SparseColMatRef::new(cache.permuted.as_ref(), &values);
         let symbolic = &cache.symbolic;
+        let supernodal = cache.supernodal();
         let par = Par::Seq;
         let mut scratch = MemBuffer::try_new(
-            symbolic
-                .factorize_numeric_llt_scratch::<f64>(par, Default::default())
-                .or(symbolic.solve_in_place_scratch::<f64>(1, par)),
+            factorize_supernodal_numeric_llt_scratch::<u32, f64>(
+                supernodal,
+                par,
+                Default::default(),
+            )
+            .or(symbolic.solve_in_place_scratch::<f64>(1, par)),
         )
         .ok()?;
         let mut factor = vec![0.0; symbolic.len_val()];
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut factor,
-                matrix,
-                Side::Lower,
-                LltRegularization::default(),
-                par,
-                MemStack::new(&mut scratch),
-                Default::default(),
-            )
-            .ok()?;
+        factorize_supernodal_numeric_llt::<u32, f64>(
+            &mut factor,
+            matrix,
+            LltRegularization::default(),
+            supernodal,
+            par,
+            MemStack::new(&mut scratch),
+            Default::default(),
+        )
+        .ok()?;
         Some(Factor {
             symbolic,
             values: factor,
@@ -1077,18 +1149,6 @@ mod tests {
         let kappa = [1.0, 0.0, 2.5, 4.0, 0.5];
         let values = cache.assemble(&lin, &m, &kappa);
         let v: Vec<f64> = (0..8).map(|k| 0.3 + k as f64 * 0.7).collect();
-        let mut kv = [0.0; 8];
-        let col_ptr = cache.pattern.col_ptr();
-        let row_idx = cache.pattern.row_idx();
-        for c in 0..8 {
-            for e in col_ptr[c] as usize..col_ptr[c + 1] as usize {
-                let row = row_idx[e] as usize;
-                kv[row] += values[e] * v[c];
-                if row != c {
-                    kv[c] += values[e] * v[row];
-                }
-            }
-        }
         let mut expected: Vec<f64> = (0..8).map(|u| m[u / 2] * v[u]).collect();
         for (p, &[i, j]) in contacts.pairs.iter().enumerate() {
             let n = lin.normal(p);
@@ -1099,11 +1159,32 @@ mod tests {
             expected[2 * j] -= kappa[p] * s * n.x;
             expected[2 * j + 1] -= kappa[p] * s * n.y;
         }
-        for u in 0..8 {
+        // The values are the lower triangle of `P K Pᵀ`, the matrix the factorisation reads:
+        // its row `k` is row `fwd[k]` of `K`.
+        let (fwd, _) = cache.symbolic.perm().expect("an AMD order").arrays();
+        assert!(
+            fwd.iter().enumerate().any(|(k, &u)| u as usize != k),
+            "a trivial order"
+        );
+        let col_ptr = cache.permuted.col_ptr();
+        let row_idx = cache.permuted.row_idx();
+        let mut pkv = [0.0; 8];
+        for c in 0..8 {
+            for e in col_ptr[c] as usize..col_ptr[c + 1] as usize {
+                let row = row_idx[e] as usize;
+                assert!(row >= c, "an entry above the diagonal");
+                pkv[row] += values[e] * v[fwd[c] as usize];
+                if row != c {
+                    pkv[c] += values[e] * v[fwd[row] as usize];
+                }
+            }
+        }
+        for k in 0..8 {
+            let u = fwd[k] as usize;
             assert!(
-                (kv[u] - expected[u]).abs() < 1e-12,
-                "{u}: {} vs {}",
-                kv[u],
+                (pkv[k] - expected[u]).abs() < 1e-12,
+                "{k} ({u}): {} vs {}",
+                pkv[k],
                 expected[u]
             );
         }
