@@ -151,8 +151,8 @@ pub struct Cache {
     /// and the symbolic factor; a problem too large for them has no cache, and the solve reports
     /// failure (the relaxation then goes on with `apgd`).
     symbolic: SymbolicCholesky<u32>,
-    /// Where each grain's columns start in the lower triangle of `K = M + Σ ∇h ∇hᵀ` (in the
-    /// grains' order, the order [`Cache::assemble`] walks).
+    /// Where each column of the lower triangle of `K = M + Σ ∇h ∇hᵀ` starts, the unknowns in
+    /// the grains' order (the order [`Cache::assemble`] walks).
     col_ptr: Vec<u32>,
     /// The lower triangle of `P K Pᵀ` (`P` the fill-reducing order), which the supernodal
     /// factorisation reads, and where each entry of `K`'s lower triangle lands in it: the
