@@ -406,11 +406,11 @@ pub fn relax_overlaps<V: Vector>(
         let done = report.iterations;
         let more = RelaxParams {
             max_iterations: left,
-            warm_start: 0.0,
             travel: travel(&build, &b.positions, &b.radii),
             ..params.0
         };
-        report = b.relaxer.relax(
+        // The dual methods keep the step's separations so far for the next step's warm start.
+        report = b.relaxer.relax_continued(
             &mut b.positions,
             &mut b.displacements,
             &b.radii,

@@ -112,7 +112,9 @@ pub struct RelaxParams {
     pub factor: f64,
     /// How the sweeps visit the pairs.
     pub method: Method,
-    /// `Pgs` only: the fraction of the last call's separations applied before the first sweep.
+    /// `Pgs`, `Apgd` and `Mprgp`: the fraction of the kept separations applied before the first
+    /// sweep (the start of `Apgd`'s and `Mprgp`'s iterations): the last step's, or for `Pgs`
+    /// its last call's ([`Relaxer::relax_continued`]).
     pub warm_start: f64,
     /// `Fire` only: stop once a grain has moved this far from where the call started (what is
     /// left of the candidate list's skin criterion), reporting [`RelaxReport::outran`].
@@ -394,6 +396,48 @@ impl<V: Vector> Relaxer<V> {
                 params,
             ),
         }
+    }
+
+    /// Goes on with the same step's relaxation after its candidate list was rebuilt: as
+    /// [`Self::relax`] with no warm start (the step's separations so far are already applied).
+    /// For `Apgd`, `Mprgp` and `InteriorPoint` the separations this call finds are added to
+    /// those the step's earlier calls left, carried over to the new list, so the next step's
+    /// warm start is the whole step's separations, not only what was left after the rebuild
+    /// (most often nothing). Their warm start is only the first guess of a problem whose
+    /// answer does not depend on it. `Pgs` applies its warm start as moves before it sweeps,
+    /// and a whole step's led it to answers far from the least-displacement state
+    /// (`docs/performance.md`), so it keeps only this call's.
+    ///
+    /// # Panics
+    /// As [`Self::relax`].
+    pub fn relax_continued(
+        &mut self,
+        positions: &mut [V],
+        displacements: &mut [V],
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        params: &RelaxParams,
+    ) -> RelaxReport {
+        let params = RelaxParams {
+            warm_start: 0.0,
+            ..*params
+        };
+        let dual = matches!(
+            params.method,
+            Method::Apgd | Method::Mprgp | Method::InteriorPoint
+        );
+        // `Mprgp` and `InteriorPoint` fall back to `Pgs` on masses they cannot scale by.
+        if !dual || !dual::scalable(masses) {
+            return self.relax(positions, displacements, radii, masses, contacts, &params);
+        }
+        self.remap(&contacts.pairs);
+        let carried = self.mu.clone();
+        let report = self.relax(positions, displacements, radii, masses, contacts, &params);
+        for (m, c) in self.mu.iter_mut().zip(&carried) {
+            *m += c;
+        }
+        report
     }
 
     /// Sawtooth cycles: `Pgs` sweeps on the grains, then a few sweeps on each coarse level from
@@ -1002,6 +1046,42 @@ mod tests {
         assert!(rep.converged);
         assert!((x[0] - settled[0]).length() < 1e-12 && (x[1] - settled[1]).length() < 1e-12);
         assert!(d[0].length() < 1e-12, "the warm start was not taken back");
+    }
+
+    #[test]
+    fn a_continued_call_adds_to_the_steps_separations_for_the_dual_methods() {
+        // Equal discs of radius 1: 0 and 1 overlap by 0.5 on a list of their pair alone. Then
+        // disc 2 overlaps disc 1 by 0.25 and the list is rebuilt with every pair. The chain's
+        // least-displacement answer moves the discs by (−1/12, −1/12, 1/6): separations 1/6 for
+        // (0, 1) and 1/3 for (1, 2). The dual methods' next warm start holds the whole step's:
+        // 2/3 and 1/3; `Pgs` keeps only the call's own, 1/6 and 1/3.
+        for (method, first_pair) in [
+            (Method::Apgd, 2.0 / 3.0),
+            (Method::Mprgp, 2.0 / 3.0),
+            (Method::InteriorPoint, 2.0 / 3.0),
+            (Method::Pgs, 1.0 / 6.0),
+        ] {
+            let (r, m) = ([1.0; 3], [1.0; 3]);
+            let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(10.0, 0.0)];
+            let p = RelaxParams {
+                method,
+                warm_start: 1.0,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+            };
+            let mut relaxer = Relaxer::new();
+            let mut d = vec![DVec2::ZERO; 3];
+            let first = ContactList::new(3, vec![[0, 1]]);
+            assert!(relaxer.relax(&mut x, &mut d, &r, &m, &first, &p).converged);
+            x[2] = x[1] + DVec2::new(1.75, 0.0);
+            let rebuilt = ContactList::new(3, vec![[0, 1], [0, 2], [1, 2]]);
+            let rep = relaxer.relax_continued(&mut x, &mut d, &r, &m, &rebuilt, &p);
+            assert!(rep.converged, "{method:?}");
+            let (pairs, mu) = relaxer.separations();
+            assert_eq!(pairs, &rebuilt.pairs[..]);
+            for (got, want) in mu.iter().zip([first_pair, 0.0, 1.0 / 3.0]) {
+                assert!((got - want).abs() < 1e-9, "{method:?}: {mu:?}");
+            }
+        }
     }
 
     #[test]
