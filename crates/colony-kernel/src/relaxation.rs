@@ -423,12 +423,13 @@ impl<V: Vector> Relaxer<V> {
             warm_start: 0.0,
             ..*params
         };
-        let dual = matches!(
-            params.method,
-            Method::Apgd | Method::Mprgp | Method::InteriorPoint
-        );
-        // `Mprgp` and `InteriorPoint` fall back to `Pgs` on masses they cannot scale by.
-        if !dual || !dual::scalable(masses) {
+        let carries = match params.method {
+            Method::Apgd => true,
+            // These fall back to `Pgs` on masses they cannot scale by (`relax`).
+            Method::Mprgp | Method::InteriorPoint => dual::scalable(masses),
+            _ => false,
+        };
+        if !carries {
             return self.relax(positions, displacements, radii, masses, contacts, &params);
         }
         self.remap(&contacts.pairs);
