@@ -19,7 +19,7 @@
 //! that makes the iteration counts of the projected methods grow like the colony: growing
 //! `yeast_colony_2d_100k.json`, the median work per step went 19.5 / 23 / 24.5 / 27 / 30.5 / 33.5
 //! factorisations at 4096 / 8192 / 16 384 / 32 768 / 65 536 / 10⁵ grains
-//! (`docs/bench/colony_100k_ip/colony.csv`), against `apgd`'s 7009 / 15 093 / 28 733 iterations
+//! (`docs/bench/colony_100k_ip/colony.csv`), against `apgd`'s 7935 / 15 079 / 27 835 iterations
 //! at the first three (`docs/bench/colony_100k/colony.csv`; `docs/performance.md`).
 //!
 //! **Start.** A cold start (the step's grains where they are, every slack one largest overlap
