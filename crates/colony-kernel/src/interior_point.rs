@@ -60,6 +60,7 @@
 //! (`docs/performance.md`).
 
 use std::cell::RefCell;
+use std::sync::{Mutex, PoisonError};
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -162,6 +163,11 @@ pub struct Cache {
     slot: Vec<u32>,
     /// Each pair's position among its first grain's pairs (that grain's off-diagonal block).
     rank: Vec<u32>,
+    /// The values of the last factor, kept for the next factorisation on this list (faer
+    /// zeroes them itself). A colony's factor outgrows glibc's largest threshold for serving
+    /// an allocation from the heap (32 MiB; about 20 000 grains), so a fresh one was mapped
+    /// and page-faulted in on every factorisation (`docs/performance.md`).
+    spare: Mutex<Vec<f64>>,
 }
 
 impl Cache {
@@ -216,6 +222,7 @@ impl Cache {
             permuted,
             slot,
             rank,
+            spare: Mutex::new(Vec::new()),
         })
     }
 
@@ -367,7 +374,9 @@ impl<V: Vector> Problem<'_, '_, V> {
             .or(symbolic.solve_in_place_scratch::<f64>(1, par)),
         )
         .ok()?;
-        let mut factor = vec![0.0; symbolic.len_val()];
+        let mut factor =
+            std::mem::take(&mut *cache.spare.lock().unwrap_or_else(PoisonError::into_inner));
+        factor.resize(symbolic.len_val(), 0.0);
         factorize_supernodal_numeric_llt::<u32, f64>(
             &mut factor,
             matrix,
@@ -382,6 +391,7 @@ impl<V: Vector> Problem<'_, '_, V> {
             symbolic,
             values: factor,
             scratch: RefCell::new(scratch),
+            home: &cache.spare,
         })
     }
 
@@ -396,6 +406,15 @@ struct Factor<'c> {
     symbolic: &'c SymbolicCholesky<u32>,
     values: Vec<f64>,
     scratch: RefCell<MemBuffer>,
+    /// Where the values go back when the factor is dropped ([`Cache`]'s `spare`).
+    home: &'c Mutex<Vec<f64>>,
+}
+
+impl Drop for Factor<'_> {
+    fn drop(&mut self) {
+        *self.home.lock().unwrap_or_else(PoisonError::into_inner) =
+            std::mem::take(&mut self.values);
+    }
 }
 
 impl Factor<'_> {
@@ -1082,6 +1101,49 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(far < 1e-8, "{far}");
+    }
+
+    /// A factorisation into the values a dropped factor left in the cache is the same, bit for
+    /// bit, as one into fresh memory: faer zeroes them itself, and nothing of the last factor
+    /// leaks into the next.
+    #[test]
+    fn a_recycled_factor_is_the_same_as_a_fresh_one() {
+        let (x, r, m) = squeezed_patch();
+        let contacts = ContactList::all_pairs(x.len());
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let problem = Problem {
+            lin: &lin,
+            masses: &m,
+            rho: Vec::new(),
+            y_a: Vec::new(),
+        };
+        let np = lin.len();
+        let first: Vec<f64> = (0..np).map(|p| 10f64.powi((p % 7) as i32 - 3)).collect();
+        let second: Vec<f64> = (0..np).map(|p| 1.0 + (p % 5) as f64).collect();
+        let b: Vec<f64> = (0..2 * x.len()).map(|u| (u % 11) as f64 - 5.0).collect();
+        let solve = |cache: &Cache, weight: &[f64]| {
+            let factor = problem.factorise(cache, weight).expect("positive definite");
+            let mut y = b.clone();
+            factor.solve(&mut y);
+            y
+        };
+        let recycled = Cache::new(x.len(), 2, lin.pairs()).expect("pattern");
+        drop(solve(&recycled, &first));
+        assert!(
+            !recycled.spare.lock().expect("unpoisoned").is_empty(),
+            "the first factor's values went back to the cache"
+        );
+        let again = solve(&recycled, &second);
+        let fresh = solve(
+            &Cache::new(x.len(), 2, lin.pairs()).expect("pattern"),
+            &second,
+        );
+        assert!(
+            again
+                .iter()
+                .zip(&fresh)
+                .all(|(a, f)| a.to_bits() == f.to_bits())
+        );
     }
 
     /// Where `apgd`'s warm start already passes the test (one pair: its first step is exact),
