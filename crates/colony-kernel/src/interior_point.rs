@@ -51,6 +51,10 @@
 //! a factorisation calls faer's supernodal one directly instead of letting faer permute the
 //! matrix on every call (the same factor, bit for bit; 2–3 % off a colony's wall time,
 //! `docs/performance.md`).
+//! The cache also keeps the last factor's values for the next factorisation: a colony's
+//! factor outgrows glibc's 32 MiB heap threshold at about 20 000 grains, and a fresh one was
+//! mapped and page-faulted in every time (recycled, the 100k scene reached 10⁵ grains in 0.86
+//! of the time, the same factor bit for bit; `docs/performance.md`).
 //!
 //! **Determinism.** faer is built without its parallel feature and called with `Par::Seq`; the
 //! assembly and every pass over the pairs run in a fixed order. The answer is bit-identical
