@@ -34,7 +34,15 @@ fn detection(c: &mut Criterion) {
                 BenchmarkId::new(format!("{threads}_threads"), n),
                 &n,
                 |b, &n| {
-                    b.iter(|| pool.install(|| ContactList::new(n, grid_pairs(&x, &r, 0.0))));
+                    // The incidence table and the colouring are built on first use: time
+                    // them with the grid, as the sweeps use them.
+                    b.iter(|| {
+                        pool.install(|| {
+                            let list = ContactList::new(n, grid_pairs(&x, &r, 0.0));
+                            let _ = (list.incidence(), list.colours());
+                            list
+                        })
+                    });
                 },
             );
         }

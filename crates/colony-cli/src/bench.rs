@@ -361,6 +361,9 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                 for _ in 0..repeats {
                     let t = Instant::now();
                     contacts = ContactList::new(n, grid_pairs(x, r, 0.0));
+                    // Detection as the sweeps use it: the incidence table and the colouring,
+                    // which the list builds on first use, are timed with the grid.
+                    let _ = (contacts.incidence(), contacts.colours());
                     detect.push(t.elapsed().as_secs_f64());
                 }
                 // The marginal cost of a sweep: (t(1 + SWEEPS) − t(1)) / SWEEPS, so the

@@ -230,7 +230,7 @@ pub fn detect_contacts<V: Vector>(
 ) {
     let n = table.entities.len();
     if !params.grid {
-        if contacts.0.grains() != n || (n > 0 && contacts.0.incidence.offsets.is_empty()) {
+        if contacts.0.grains() != n {
             contacts.0 = ContactList::all_pairs(n);
         }
         return;

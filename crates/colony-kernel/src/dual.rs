@@ -71,7 +71,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .collect();
         Self {
             pairs,
-            inc: &contacts.incidence,
+            inc: contacts.incidence(),
             grains: positions.len(),
             lin,
         }

@@ -151,7 +151,7 @@ pub(crate) fn relax<V: Vector>(
         }
         // Accelerations, and the power and norms summed chunk by chunk.
         let (pushed, moving) = (&*pushes, &*velocities);
-        let incidence = &contacts.incidence;
+        let incidence = contacts.incidence();
         let gather = |(c, acc): (usize, &mut [V])| {
             let mut sums = [0.0; 3];
             for (o, a) in acc.iter_mut().enumerate() {

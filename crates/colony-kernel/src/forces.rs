@@ -46,7 +46,7 @@ impl SpringDashpot {
         pair_forces: &mut Vec<V>,
         forces: &mut [V],
     ) {
-        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
+        let (pairs, incidence) = (&contacts.pairs[..], contacts.incidence());
         assert_eq!(positions.len(), velocities.len());
         assert_eq!(positions.len(), forces.len());
         pair_forces.clear();

@@ -4,6 +4,8 @@
 //! Pairs are stored as `[i, j]` with `i < j`, sorted, so every consumer visits them in one
 //! deterministic order.
 
+use std::sync::OnceLock;
+
 use crate::math::Vector;
 
 /// A candidate contact between grains `pair[0] < pair[1]` (indices into the kernel's slices).
@@ -138,16 +140,23 @@ impl Incidence {
     }
 }
 
-/// Contact candidates, their incidence table and an edge colouring: what every pair kernel
-/// takes.
+/// Contact candidates, with their incidence table and an edge colouring built on first use:
+/// what every pair kernel takes.
+///
+/// The dual methods, Jacobi, FIRE and the contact force walk the incidence table; the coloured
+/// sweeps (`pgs`, Gauss–Seidel, multilevel) walk the colours. Neither is needed by every
+/// solver, so each is built the first time it is asked for (the same table whichever thread
+/// asks first) and a scene pays only for what its solver reads.
 #[derive(Clone, Debug, Default)]
 pub struct ContactList {
     /// Candidate pairs, `i < j`, sorted.
     pub pairs: Vec<Pair>,
-    /// Per-grain incidence of `pairs`.
-    pub incidence: Incidence,
-    /// Pair indices grouped so that no two pairs of a group share a grain ([`colour_pairs`]).
-    pub colours: Vec<Vec<u32>>,
+    /// Grain count the list was built for.
+    grains: usize,
+    /// Per-grain incidence of `pairs`, built by [`Self::incidence`].
+    incidence: OnceLock<Incidence>,
+    /// The colouring of `pairs`, built by [`Self::colours`].
+    colours: OnceLock<Vec<Vec<u32>>>,
 }
 
 impl ContactList {
@@ -157,12 +166,14 @@ impl ContactList {
     /// Panics if a pair names a grain `>= n`.
     #[must_use]
     pub fn new(n: usize, pairs: Vec<Pair>) -> Self {
-        let incidence = Incidence::new(n, &pairs);
-        let colours = colour_pairs(n, &pairs);
+        if let Some(&[i, j]) = pairs.iter().find(|&&[i, j]| i.max(j) as usize >= n) {
+            panic!("pair [{i}, {j}] names a grain beyond the {n} of the list");
+        }
         Self {
             pairs,
-            incidence,
-            colours,
+            grains: n,
+            incidence: OnceLock::new(),
+            colours: OnceLock::new(),
         }
     }
 
@@ -175,7 +186,25 @@ impl ContactList {
     /// Grain count the list was built for.
     #[must_use]
     pub fn grains(&self) -> usize {
-        self.incidence.grains()
+        self.grains
+    }
+
+    /// Per-grain incidence of [`Self::pairs`] ([`Incidence::new`]), built on the first call.
+    ///
+    /// # Panics
+    /// Panics if there are more than `2³¹ − 1` pairs.
+    #[must_use]
+    pub fn incidence(&self) -> &Incidence {
+        self.incidence
+            .get_or_init(|| Incidence::new(self.grains, &self.pairs))
+    }
+
+    /// Pair indices grouped so that no two pairs of a group share a grain ([`colour_pairs`]),
+    /// built on the first call.
+    #[must_use]
+    pub fn colours(&self) -> &[Vec<u32>] {
+        self.colours
+            .get_or_init(|| colour_pairs(self.grains, &self.pairs))
     }
 }
 
@@ -220,6 +249,28 @@ mod tests {
         assert_eq!(of(1), [(0, false), (2, true)]);
         assert_eq!(of(2), [(1, false), (2, false)]);
         assert_eq!(inc.grains(), 3);
+    }
+
+    #[test]
+    fn a_list_builds_its_incidence_and_colours_only_when_asked() {
+        let pairs = vec![[0, 1], [0, 3], [1, 2], [2, 3]];
+        let list = ContactList::new(5, pairs.clone());
+        assert_eq!(list.grains(), 5);
+        assert!(list.incidence.get().is_none() && list.colours.get().is_none());
+        assert_eq!(list.colours(), colour_pairs(5, &pairs));
+        assert!(
+            list.incidence.get().is_none(),
+            "colours alone build no incidence"
+        );
+        let eager = Incidence::new(5, &pairs);
+        assert_eq!(list.incidence().offsets, eager.offsets);
+        assert_eq!(list.incidence().entries, eager.entries);
+    }
+
+    #[test]
+    #[should_panic(expected = "names a grain beyond")]
+    fn a_list_refuses_a_pair_beyond_its_grains() {
+        let _ = ContactList::new(2, vec![[0, 2]]);
     }
 }
 

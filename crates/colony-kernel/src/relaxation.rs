@@ -541,7 +541,7 @@ impl<V: Vector> Relaxer<V> {
         contacts: &ContactList,
         averaged: bool,
     ) {
-        let (pairs, incidence) = (&contacts.pairs[..], &contacts.incidence);
+        let (pairs, incidence) = (&contacts.pairs[..], contacts.incidence());
         if averaged {
             let moves = &self.moves;
             self.counts.clear();
@@ -718,7 +718,7 @@ impl<V: Vector> Relaxer<V> {
         // One pass over the colours; `target(μ, c)` gives a pair's new accumulated separation
         // from its old one and its current gap `c` (negative: overlap).
         let pass = |target: &(dyn Fn(f64, f64) -> f64 + Sync)| {
-            for colour in &contacts.colours {
+            for colour in contacts.colours() {
                 colour
                     .par_iter()
                     .with_min_len(MIN_COLOUR_LEN)
@@ -743,7 +743,7 @@ impl<V: Vector> Relaxer<V> {
         // colour by colour; the sweeps may take all of it back.
         if retract {
             let beta = params.warm_start.max(0.0);
-            for colour in &contacts.colours {
+            for colour in contacts.colours() {
                 colour
                     .par_iter()
                     .with_min_len(MIN_COLOUR_LEN)
