@@ -27,6 +27,8 @@
 //! Reductions (dot products, maxima) are taken over fixed-size chunks in a fixed order, so the
 //! answer is bit-identical whatever the thread count.
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
@@ -44,7 +46,7 @@ const CHUNK: usize = 4096;
 
 /// The contacts of a state, linearised.
 pub(crate) struct Linearised<'a, V> {
-    pairs: &'a [Pair],
+    pairs: &'a Arc<[Pair]>,
     inc: &'a Incidence,
     grains: usize,
     /// Normal, shares and gap of each pair at the linearisation point.
@@ -58,7 +60,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
         masses: &[f64],
         contacts: &'a ContactList,
     ) -> Self {
-        let pairs = &contacts.pairs[..];
+        let pairs = &contacts.pairs;
         let lin = pairs
             .par_iter()
             .with_min_len(MIN_PARALLEL_LEN)
@@ -83,6 +85,11 @@ impl<'a, V: Vector> Linearised<'a, V> {
 
     /// The pairs, as given.
     pub(crate) fn pairs(&self) -> &'a [Pair] {
+        self.pairs
+    }
+
+    /// The contact list's own pairs, for what keeps them (the interior point's pattern).
+    pub(crate) fn shared_pairs(&self) -> &'a Arc<[Pair]> {
         self.pairs
     }
 

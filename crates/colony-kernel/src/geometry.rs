@@ -4,7 +4,7 @@
 //! Pairs are stored as `[i, j]` with `i < j`, sorted, so every consumer visits them in one
 //! deterministic order.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use crate::math::Vector;
 
@@ -149,8 +149,9 @@ impl Incidence {
 /// asks first) and a scene pays only for what its solver reads.
 #[derive(Clone, Debug, Default)]
 pub struct ContactList {
-    /// Candidate pairs, `i < j`, sorted.
-    pub pairs: Vec<Pair>,
+    /// Candidate pairs, `i < j`, sorted. Shared, not copied, by what must know later which
+    /// list its state belongs to (the relaxer's warm start, the interior point's pattern).
+    pub pairs: Arc<[Pair]>,
     /// Grain count the list was built for.
     grains: usize,
     /// Per-grain incidence of `pairs`, built by [`Self::incidence`].
@@ -170,7 +171,7 @@ impl ContactList {
             panic!("pair [{i}, {j}] names a grain beyond the {n} of the list");
         }
         Self {
-            pairs,
+            pairs: pairs.into(),
             grains: n,
             incidence: OnceLock::new(),
             colours: OnceLock::new(),

@@ -64,7 +64,7 @@
 //! (`docs/performance.md`).
 
 use std::cell::RefCell;
-use std::sync::{Mutex, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -149,8 +149,8 @@ const MAX_ROUNDS: u32 = 12;
 /// the Hessian sits in the values array.
 #[derive(Debug)]
 pub struct Cache {
-    /// The pairs the pattern was built for.
-    pairs: Vec<Pair>,
+    /// The pairs the pattern was built for: the contact list's own, shared.
+    pairs: Arc<[Pair]>,
     dim: usize,
     /// `u32` indices (faer takes any index type): half the memory of `usize` for the pattern
     /// and the symbolic factor; a problem too large for them has no cache, and the solve reports
@@ -175,13 +175,19 @@ pub struct Cache {
 }
 
 impl Cache {
+    /// The pairs the pattern was built for.
+    #[cfg(test)]
+    pub(crate) fn pairs(&self) -> &Arc<[Pair]> {
+        &self.pairs
+    }
+
     /// The pattern of the lower triangle of `M + Σ ∇h ∇hᵀ` over `pairs` (sorted, `i < j`), for
     /// `grains` grains of dimension `dim`, and its symbolic factorisation.
-    fn new(grains: usize, dim: usize, pairs: &[Pair]) -> Option<Self> {
+    fn new(grains: usize, dim: usize, pairs: &Arc<[Pair]>) -> Option<Self> {
         // Pairs are sorted, so each grain's pairs as first member are consecutive.
         let mut upper = vec![0u32; grains];
         let mut rank = Vec::with_capacity(pairs.len());
-        for &[i, _] in pairs {
+        for &[i, _] in pairs.iter() {
             rank.push(upper[i as usize]);
             upper[i as usize] += 1;
         }
@@ -219,7 +225,7 @@ impl Cache {
         .ok()?;
         let (permuted, slot) = permute(&pattern, &symbolic)?;
         Some(Self {
-            pairs: pairs.to_vec(),
+            pairs: Arc::clone(pairs),
             dim,
             symbolic,
             col_ptr: pattern.col_ptr().to_vec(),
@@ -447,11 +453,13 @@ pub(crate) fn solve<V: Vector>(
     budget: u32,
     cache: &mut Option<Cache>,
 ) -> LinearSolve {
-    if cache
-        .as_ref()
-        .is_none_or(|c| c.dim != V::DIM || c.pairs != lin.pairs())
-    {
-        *cache = Cache::new(masses.len(), V::DIM, lin.pairs());
+    let pairs = lin.shared_pairs();
+    match cache {
+        // The same list, or a rebuilt one with the same pairs: the pattern stands.
+        Some(c) if c.dim == V::DIM && (Arc::ptr_eq(&c.pairs, pairs) || *c.pairs == **pairs) => {
+            c.pairs = Arc::clone(pairs);
+        }
+        _ => *cache = Cache::new(masses.len(), V::DIM, pairs),
     }
     let Some(cache) = cache.as_ref() else {
         return Counts::default().failed();
@@ -1083,7 +1091,7 @@ mod tests {
         else {
             panic!("apgd should not finish this patch in its warm-start iterations");
         };
-        let cache = Cache::new(64, 2, lin.pairs()).unwrap();
+        let cache = Cache::new(64, 2, lin.shared_pairs()).unwrap();
         let alone = interior_point(
             &problem,
             &cache,
@@ -1131,7 +1139,7 @@ mod tests {
             factor.solve(&mut y);
             y
         };
-        let recycled = Cache::new(x.len(), 2, lin.pairs()).expect("pattern");
+        let recycled = Cache::new(x.len(), 2, lin.shared_pairs()).expect("pattern");
         drop(solve(&recycled, &first));
         assert!(
             !recycled.spare.lock().expect("unpoisoned").is_empty(),
@@ -1139,7 +1147,7 @@ mod tests {
         );
         let again = solve(&recycled, &second);
         let fresh = solve(
-            &Cache::new(x.len(), 2, lin.pairs()).expect("pattern"),
+            &Cache::new(x.len(), 2, lin.shared_pairs()).expect("pattern"),
             &second,
         );
         assert!(

@@ -29,6 +29,7 @@
 //! written by two tasks or read while written. Every floating-point operation happens in the same
 //! order on one thread or many: results are bit-identical whatever the thread count.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
@@ -278,8 +279,8 @@ pub struct Relaxer<V> {
     counts: Vec<u32>,
     /// `Pgs`: accumulated separation of each pair, in `pairs` order.
     mu: Vec<f64>,
-    /// The pairs `mu` belongs to.
-    mu_pairs: Vec<Pair>,
+    /// The pairs `mu` belongs to: the contact list's own, shared, once a call has used it.
+    mu_pairs: Arc<[Pair]>,
     /// `InteriorPoint`: the symbolic factorisation for the last pair list.
     factorisation: Option<crate::interior_point::Cache>,
     /// `Fire`: the motion a call stopped at its allowance leaves to the next, and buffers.
@@ -294,7 +295,7 @@ impl<V: Vector> Relaxer<V> {
             moves: Vec::new(),
             counts: Vec::new(),
             mu: Vec::new(),
-            mu_pairs: Vec::new(),
+            mu_pairs: Arc::default(),
             factorisation: None,
             fire: crate::fire::Fire::new(),
         }
@@ -303,7 +304,7 @@ impl<V: Vector> Relaxer<V> {
     /// Forgets the warm-start memory.
     pub fn reset(&mut self) {
         self.mu.clear();
-        self.mu_pairs.clear();
+        self.mu_pairs = Arc::default();
         self.fire.stop();
     }
 
@@ -313,7 +314,7 @@ impl<V: Vector> Relaxer<V> {
     /// Panics if the lengths differ.
     pub fn set_separations(&mut self, pairs: Vec<Pair>, mu: Vec<f64>) {
         assert_eq!(pairs.len(), mu.len());
-        self.mu_pairs = pairs;
+        self.mu_pairs = pairs.into();
         self.mu = mu;
     }
 
@@ -334,7 +335,8 @@ impl<V: Vector> Relaxer<V> {
             })
             .collect();
         renamed.sort_unstable_by_key(|&(p, _)| p);
-        (self.mu_pairs, self.mu) = renamed.into_iter().unzip();
+        self.mu_pairs = renamed.iter().map(|&(p, _)| p).collect();
+        self.mu = renamed.into_iter().map(|(_, m)| m).collect();
     }
 
     /// The accumulated separations of the last `Pgs` call, in the order of its pairs.
@@ -591,8 +593,8 @@ impl<V: Vector> Relaxer<V> {
         contacts: &ContactList,
         params: &RelaxParams,
     ) -> RelaxReport {
+        self.remap(&contacts.pairs);
         let pairs = &contacts.pairs[..];
-        self.remap(pairs);
         let np = pairs.len();
         let mut iterations = 0u32;
         let mut visits = 0u64;
@@ -669,23 +671,26 @@ impl<V: Vector> Relaxer<V> {
     }
 
     /// Carries the accumulated separations over to a new pair list (pairs present in both keep
-    /// theirs, new pairs start at zero). Both lists are sorted.
-    fn remap(&mut self, pairs: &[Pair]) {
-        if self.mu_pairs == pairs {
+    /// theirs, new pairs start at zero), and shares the list's pairs rather than copying them.
+    /// Both lists are sorted.
+    fn remap(&mut self, pairs: &Arc<[Pair]>) {
+        if Arc::ptr_eq(&self.mu_pairs, pairs) {
             return;
         }
-        let mut mu = vec![0.0; pairs.len()];
-        let mut k = 0;
-        for (p, pair) in pairs.iter().enumerate() {
-            while k < self.mu_pairs.len() && self.mu_pairs[k] < *pair {
-                k += 1;
+        if *self.mu_pairs != **pairs {
+            let mut mu = vec![0.0; pairs.len()];
+            let mut k = 0;
+            for (p, pair) in pairs.iter().enumerate() {
+                while k < self.mu_pairs.len() && self.mu_pairs[k] < *pair {
+                    k += 1;
+                }
+                if k < self.mu_pairs.len() && self.mu_pairs[k] == *pair {
+                    mu[p] = self.mu[k];
+                }
             }
-            if k < self.mu_pairs.len() && self.mu_pairs[k] == *pair {
-                mu[p] = self.mu[k];
-            }
+            self.mu = mu;
         }
-        self.mu = mu;
-        self.mu_pairs = pairs.to_vec();
+        self.mu_pairs = Arc::clone(pairs);
     }
 
     fn relax_coloured(
@@ -700,7 +705,7 @@ impl<V: Vector> Relaxer<V> {
         let pairs = &contacts.pairs[..];
         let retract = params.method == Method::Pgs;
         if retract {
-            self.remap(pairs);
+            self.remap(&contacts.pairs);
         } else {
             self.mu.clear();
             self.mu.resize(pairs.len(), 0.0);
@@ -1082,6 +1087,39 @@ mod tests {
             for (got, want) in mu.iter().zip([first_pair, 0.0, 1.0 / 3.0]) {
                 assert!((got - want).abs() < 1e-9, "{method:?}: {mu:?}");
             }
+        }
+    }
+
+    #[test]
+    fn the_warm_start_and_the_pattern_share_the_lists_pairs() {
+        // Three discs in a row, each overlapping the next: every method keeps separations.
+        for method in [Method::Pgs, Method::Apgd, Method::InteriorPoint] {
+            let (r, m) = ([1.0; 3], [1.0; 3]);
+            let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+            };
+            let mut relaxer = Relaxer::new();
+            let mut d = vec![DVec2::ZERO; 3];
+            let list = ContactList::all_pairs(3);
+            assert!(relaxer.relax(&mut x, &mut d, &r, &m, &list, &p).converged);
+            assert!(Arc::ptr_eq(&relaxer.mu_pairs, &list.pairs), "{method:?}");
+            if method == Method::InteriorPoint {
+                let cache = relaxer.factorisation.as_ref().expect("a pattern");
+                assert!(Arc::ptr_eq(cache.pairs(), &list.pairs));
+            }
+            // A list rebuilt with the same pairs: the new list is shared and the old one goes.
+            let rebuilt = ContactList::all_pairs(3);
+            drop(list);
+            assert!(
+                relaxer
+                    .relax(&mut x, &mut d, &r, &m, &rebuilt, &p)
+                    .converged
+            );
+            assert!(Arc::ptr_eq(&relaxer.mu_pairs, &rebuilt.pairs), "{method:?}");
+            let holders = 2 + usize::from(method == Method::InteriorPoint);
+            assert_eq!(Arc::strong_count(&rebuilt.pairs), holders, "{method:?}");
         }
     }
 
