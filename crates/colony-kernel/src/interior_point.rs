@@ -934,7 +934,9 @@ mod tests {
             warm_start: 0.0,
             ..RelaxParams::jacobi(tolerance, 100, 1.0)
         };
-        let report = Relaxer::new().relax(x, &mut d, r, m, &contacts, &params);
+        let mut y = x.to_vec();
+        let report = Relaxer::new().relax(&mut y, &mut d, r, m, &contacts, &params);
+        x.copy_from_slice(&y);
         assert!(report.converged, "{report:?}");
         (d, report.iterations)
     }

@@ -5,6 +5,7 @@
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use glam::{DVec2, DVec3};
 
@@ -68,6 +69,23 @@ pub trait Vector:
         (0..Self::DIM).all(|k| self.component(k).is_finite())
     }
 
+    /// The vector as atomics, one `AtomicU64` holding each component's `f64` bits, for the
+    /// passes whose tasks share a vector of them (the coloured sweeps). It has the size and
+    /// alignment of `Self`, so a `Vec<Self>` becomes a `Vec<Self::Shared>` and back in place,
+    /// in the same allocation.
+    type Shared: Send + Sync;
+
+    /// `self` as atomics.
+    #[must_use]
+    fn to_shared(self) -> Self::Shared;
+
+    /// The vector `shared` holds (relaxed loads).
+    #[must_use]
+    fn load_shared(shared: &Self::Shared) -> Self;
+
+    /// Writes `self` into `shared` (relaxed stores).
+    fn store_shared(self, shared: &Self::Shared);
+
     /// Volume of a ball of this dimension with radius `r`: π r² in 2-D, 4/3 π r³ in 3-D.
     #[must_use]
     fn ball_volume(r: f64) -> f64;
@@ -98,6 +116,27 @@ impl Vector for DVec2 {
     const DIM: usize = 2;
     const ZERO: Self = DVec2::ZERO;
     const UNIT_X: Self = DVec2::X;
+
+    type Shared = [AtomicU64; 2];
+
+    fn to_shared(self) -> Self::Shared {
+        [
+            AtomicU64::new(self.x.to_bits()),
+            AtomicU64::new(self.y.to_bits()),
+        ]
+    }
+
+    fn load_shared([s0, s1]: &Self::Shared) -> Self {
+        DVec2::new(
+            f64::from_bits(s0.load(Ordering::Relaxed)),
+            f64::from_bits(s1.load(Ordering::Relaxed)),
+        )
+    }
+
+    fn store_shared(self, [s0, s1]: &Self::Shared) {
+        s0.store(self.x.to_bits(), Ordering::Relaxed);
+        s1.store(self.y.to_bits(), Ordering::Relaxed);
+    }
 
     fn dot(self, other: Self) -> f64 {
         DVec2::dot(self, other)
@@ -137,6 +176,30 @@ impl Vector for DVec3 {
     const DIM: usize = 3;
     const ZERO: Self = DVec3::ZERO;
     const UNIT_X: Self = DVec3::X;
+
+    type Shared = [AtomicU64; 3];
+
+    fn to_shared(self) -> Self::Shared {
+        [
+            AtomicU64::new(self.x.to_bits()),
+            AtomicU64::new(self.y.to_bits()),
+            AtomicU64::new(self.z.to_bits()),
+        ]
+    }
+
+    fn load_shared([s0, s1, s2]: &Self::Shared) -> Self {
+        DVec3::new(
+            f64::from_bits(s0.load(Ordering::Relaxed)),
+            f64::from_bits(s1.load(Ordering::Relaxed)),
+            f64::from_bits(s2.load(Ordering::Relaxed)),
+        )
+    }
+
+    fn store_shared(self, [s0, s1, s2]: &Self::Shared) {
+        s0.store(self.x.to_bits(), Ordering::Relaxed);
+        s1.store(self.y.to_bits(), Ordering::Relaxed);
+        s2.store(self.z.to_bits(), Ordering::Relaxed);
+    }
 
     fn dot(self, other: Self) -> f64 {
         DVec3::dot(self, other)

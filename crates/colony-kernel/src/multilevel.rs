@@ -152,7 +152,7 @@ pub fn relax_level<V: Vector>(
 ) -> u64 {
     let clusters = level.masses.len();
     // Cluster translations, written by one task per colour.
-    let y = SharedVectors::from(&vec![V::ZERO; clusters]);
+    let y = SharedVectors::from_vec(vec![V::ZERO; clusters]);
     let mu_shared: Vec<AtomicU64> = mu.iter().map(|m| AtomicU64::new(m.to_bits())).collect();
     let x: &[V] = positions;
     for _ in 0..sweeps {

@@ -237,37 +237,33 @@ pub(crate) fn gathered_move<V: Vector>(
     dx
 }
 
-/// Vectors shared by the tasks of one colour: each component is an `AtomicU64` holding `f64`
-/// bits. Pairs of one colour touch disjoint grains, so relaxed loads and stores never race; the
-/// end of each colour's parallel loop orders it before the next colour.
-pub(crate) struct SharedVectors {
-    bits: Vec<AtomicU64>,
+/// Vectors shared by the tasks of one colour, as [`Vector::Shared`] atomics. Pairs of one
+/// colour touch disjoint grains, so relaxed loads and stores never race; the end of each
+/// colour's parallel loop orders it before the next colour.
+pub(crate) struct SharedVectors<V: Vector> {
+    items: Vec<V::Shared>,
 }
 
-impl SharedVectors {
-    pub(crate) fn from<V: Vector>(v: &[V]) -> Self {
+impl<V: Vector> SharedVectors<V> {
+    /// `v` turned into atomics in its own allocation: `V` and `V::Shared` share size and
+    /// alignment, so the collect reuses the buffer rather than holding a second copy.
+    pub(crate) fn from_vec(v: Vec<V>) -> Self {
         Self {
-            bits: v
-                .iter()
-                .flat_map(|x| (0..V::DIM).map(move |k| AtomicU64::new(x.component(k).to_bits())))
-                .collect(),
+            items: v.into_iter().map(V::to_shared).collect(),
         }
     }
 
-    pub(crate) fn get<V: Vector>(&self, k: usize) -> V {
-        V::from_fn(|c| f64::from_bits(self.bits[k * V::DIM + c].load(Ordering::Relaxed)))
+    pub(crate) fn get(&self, k: usize) -> V {
+        V::load_shared(&self.items[k])
     }
 
-    pub(crate) fn set<V: Vector>(&self, k: usize, x: V) {
-        for c in 0..V::DIM {
-            self.bits[k * V::DIM + c].store(x.component(c).to_bits(), Ordering::Relaxed);
-        }
+    pub(crate) fn set(&self, k: usize, x: V) {
+        x.store_shared(&self.items[k]);
     }
 
-    fn write_into<V: Vector>(&self, out: &mut [V]) {
-        for (k, x) in out.iter_mut().enumerate() {
-            *x = self.get(k);
-        }
+    /// The vectors back, in the same allocation.
+    pub(crate) fn into_vec(self) -> Vec<V> {
+        self.items.into_iter().map(|s| V::load_shared(&s)).collect()
     }
 }
 
@@ -353,12 +349,17 @@ impl<V: Vector> Relaxer<V> {
     /// rather than of the positions. `masses` are the weights of the shares (the scene's mass
     /// weighting chooses them); `contacts` must have been built for `positions.len()` grains.
     ///
+    /// `positions` and `displacements` are `Vec`s, not slices, because the coloured sweeps
+    /// (`Pgs`, `GaussSeidel`, `Multilevel`) turn them into atomics for their parallel passes
+    /// in their own allocations and back, rather than holding a shared copy of each; every
+    /// method leaves them the same length.
+    ///
     /// # Panics
     /// Panics if the slices disagree in length with each other or with `contacts`.
     pub fn relax(
         &mut self,
-        positions: &mut [V],
-        displacements: &mut [V],
+        positions: &mut Vec<V>,
+        displacements: &mut Vec<V>,
         radii: &[f64],
         masses: &[f64],
         contacts: &ContactList,
@@ -414,8 +415,8 @@ impl<V: Vector> Relaxer<V> {
     /// As [`Self::relax`].
     pub fn relax_continued(
         &mut self,
-        positions: &mut [V],
-        displacements: &mut [V],
+        positions: &mut Vec<V>,
+        displacements: &mut Vec<V>,
         radii: &[f64],
         masses: &[f64],
         contacts: &ContactList,
@@ -447,8 +448,8 @@ impl<V: Vector> Relaxer<V> {
     /// fine to coarse, until the grains' test passes. `iterations` counts the grain sweeps.
     fn relax_multilevel(
         &mut self,
-        positions: &mut [V],
-        displacements: &mut [V],
+        positions: &mut Vec<V>,
+        displacements: &mut Vec<V>,
         radii: &[f64],
         masses: &[f64],
         contacts: &ContactList,
@@ -695,8 +696,8 @@ impl<V: Vector> Relaxer<V> {
 
     fn relax_coloured(
         &mut self,
-        positions: &mut [V],
-        displacements: &mut [V],
+        positions: &mut Vec<V>,
+        displacements: &mut Vec<V>,
         radii: &[f64],
         masses: &[f64],
         contacts: &ContactList,
@@ -710,10 +711,11 @@ impl<V: Vector> Relaxer<V> {
             self.mu.clear();
             self.mu.resize(pairs.len(), 0.0);
         }
-        let x = SharedVectors::from(positions);
-        let d = SharedVectors::from(displacements);
-        // In place: `f64` and `AtomicU64` share size and alignment, so these collects reuse the
-        // allocation rather than holding a second copy of every pair's separation.
+        // In place: `V` and `V::Shared`, `f64` and `AtomicU64` share size and alignment, so
+        // these collects reuse the allocations rather than holding a second copy of every
+        // grain's position and displacement and of every pair's separation.
+        let x = SharedVectors::from_vec(std::mem::take(positions));
+        let d = SharedVectors::from_vec(std::mem::take(displacements));
         let mu: Vec<AtomicU64> = std::mem::take(&mut self.mu)
             .into_iter()
             .map(|m| AtomicU64::new(m.to_bits()))
@@ -793,8 +795,8 @@ impl<V: Vector> Relaxer<V> {
             pass(&sweep);
             iterations += 1;
         };
-        x.write_into(positions);
-        d.write_into(displacements);
+        *positions = x.into_vec();
+        *displacements = d.into_vec();
         if retract {
             self.mu = mu
                 .into_iter()
@@ -808,8 +810,8 @@ impl<V: Vector> Relaxer<V> {
 /// Moves grains `i` and `j` (now at `xs`) apart along `n` by `amount`, each by its mass share,
 /// and adds the moves to their displacements. Only the task owning the pair's colour calls it.
 fn separate<V: Vector>(
-    x: &SharedVectors,
-    d: &SharedVectors,
+    x: &SharedVectors<V>,
+    d: &SharedVectors<V>,
     [i, j]: [usize; 2],
     [xi, xj]: [V; 2],
     n: V,
@@ -820,14 +822,14 @@ fn separate<V: Vector>(
     let (di, dj) = (n * (amount * si), n * (amount * sj));
     x.set(i, xi + di);
     x.set(j, xj - dj);
-    d.set(i, d.get::<V>(i) + di);
-    d.set(j, d.get::<V>(j) - dj);
+    d.set(i, d.get(i) + di);
+    d.set(j, d.get(j) - dj);
 }
 
 /// Largest overlap (with its pair) and, if `held`, the largest gap of a pair holding a
 /// separation.
 fn measure_coloured<V: Vector>(
-    x: &SharedVectors,
+    x: &SharedVectors<V>,
     mu: &[AtomicU64],
     radii: &[f64],
     pairs: &[Pair],
@@ -839,7 +841,7 @@ fn measure_coloured<V: Vector>(
         .with_min_len(MIN_PARALLEL_LEN)
         .map(|(p, &[i, j])| {
             let (i, j) = (i as usize, j as usize);
-            let dist = (x.get::<V>(i) - x.get::<V>(j)).length();
+            let dist = (x.get(i) - x.get(j)).length();
             let c = dist - radii[i] - radii[j];
             let holds = held && f64::from_bits(mu[p].load(Ordering::Relaxed)) > 0.0;
             ((-c).max(0.0), p, if holds { c.max(0.0) } else { 0.0 })
@@ -902,7 +904,9 @@ mod tests {
         let contacts = ContactList::all_pairs(x.len());
         let mut d = vec![V::ZERO; x.len()];
         let x0 = x.to_vec();
-        let report = Relaxer::new().relax(x, &mut d, r, m, &contacts, p);
+        let mut y = x.to_vec();
+        let report = Relaxer::new().relax(&mut y, &mut d, r, m, &contacts, p);
+        x.copy_from_slice(&y);
         for k in 0..x.len() {
             assert!(
                 (x[k] - x0[k] - d[k]).length() <= 1e-12,
@@ -923,8 +927,8 @@ mod tests {
         assert_eq!(report.iterations, 1);
         assert!(overlap(x[0], x[1], r[0], r[1]) <= 1e-15);
         let contacts = ContactList::all_pairs(2);
-        let mut y = x0;
-        let mut d = [DVec2::ZERO; 2];
+        let mut y = x0.to_vec();
+        let mut d = vec![DVec2::ZERO; 2];
         Relaxer::new().relax(&mut y, &mut d, &r, &m, &contacts, &params(1.0));
         let p = momentum(&m, &d);
         assert!(p.length() <= 1e-19, "momentum {p:?}");
@@ -1121,6 +1125,27 @@ mod tests {
             let holders = 2 + usize::from(method == Method::InteriorPoint);
             assert_eq!(Arc::strong_count(&rebuilt.pairs), holders, "{method:?}");
         }
+    }
+
+    #[test]
+    fn shared_vectors_live_in_the_vectors_own_allocation() {
+        fn round_trip<V: Vector>(v: Vec<V>) {
+            let (copy, at, capacity) = (v.clone(), v.as_ptr() as usize, v.capacity());
+            let shared = SharedVectors::from_vec(v);
+            assert_eq!(shared.items.as_ptr() as usize, at);
+            shared.set(1, shared.get(1) * 2.0);
+            let back = shared.into_vec();
+            assert_eq!((back.as_ptr() as usize, back.capacity()), (at, capacity));
+            assert_eq!(back[0], copy[0]);
+            assert_eq!(back[1], copy[1] * 2.0);
+            assert_eq!(back[2..], copy[2..]);
+        }
+        round_trip((0..1000).map(|k| DVec2::new(f64::from(k), -0.5)).collect());
+        round_trip(
+            (0..1000)
+                .map(|k| DVec3::new(0.25, f64::from(k), -1e300))
+                .collect(),
+        );
     }
 
     #[test]
