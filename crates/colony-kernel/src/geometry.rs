@@ -209,6 +209,17 @@ impl ContactList {
     }
 }
 
+/// Whether `kept` (pairs some state was built for) holds the same pairs as a contact list's
+/// `list`; if so, `kept` now shares `list`'s, so a rebuilt list with unchanged pairs leaves no
+/// second copy behind.
+pub(crate) fn adopt_if_same(kept: &mut Arc<[Pair]>, list: &Arc<[Pair]>) -> bool {
+    let same = Arc::ptr_eq(kept, list) || **kept == **list;
+    if same {
+        *kept = Arc::clone(list);
+    }
+    same
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -82,7 +82,7 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
 use crate::dual::{LinearSolve, Linearised, test};
-use crate::geometry::Pair;
+use crate::geometry::{Pair, adopt_if_same};
 use crate::math::Vector;
 
 /// The crossover's penalty relative to a pair's reduced mass: a multiplier round contracts the
@@ -454,12 +454,12 @@ pub(crate) fn solve<V: Vector>(
     cache: &mut Option<Cache>,
 ) -> LinearSolve {
     let pairs = lin.shared_pairs();
-    match cache {
-        // The same list, or a rebuilt one with the same pairs: the pattern stands.
-        Some(c) if c.dim == V::DIM && (Arc::ptr_eq(&c.pairs, pairs) || *c.pairs == **pairs) => {
-            c.pairs = Arc::clone(pairs);
-        }
-        _ => *cache = Cache::new(masses.len(), V::DIM, pairs),
+    // The same list, or a rebuilt one with the same pairs: the pattern stands.
+    let stands = cache
+        .as_mut()
+        .is_some_and(|c| c.dim == V::DIM && adopt_if_same(&mut c.pairs, pairs));
+    if !stands {
+        *cache = Cache::new(masses.len(), V::DIM, pairs);
     }
     let Some(cache) = cache.as_ref() else {
         return Counts::default().failed();

@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use rayon::prelude::*;
 
 use crate::dual;
-use crate::geometry::{ContactList, Pair, max_overlap, normal_and_distance};
+use crate::geometry::{ContactList, Pair, adopt_if_same, max_overlap, normal_and_distance};
 use crate::math::Vector;
 
 /// Work smaller than this many items runs on the calling thread (rayon splitting costs more).
@@ -675,22 +675,20 @@ impl<V: Vector> Relaxer<V> {
     /// theirs, new pairs start at zero), and shares the list's pairs rather than copying them.
     /// Both lists are sorted.
     fn remap(&mut self, pairs: &Arc<[Pair]>) {
-        if Arc::ptr_eq(&self.mu_pairs, pairs) {
+        if adopt_if_same(&mut self.mu_pairs, pairs) {
             return;
         }
-        if *self.mu_pairs != **pairs {
-            let mut mu = vec![0.0; pairs.len()];
-            let mut k = 0;
-            for (p, pair) in pairs.iter().enumerate() {
-                while k < self.mu_pairs.len() && self.mu_pairs[k] < *pair {
-                    k += 1;
-                }
-                if k < self.mu_pairs.len() && self.mu_pairs[k] == *pair {
-                    mu[p] = self.mu[k];
-                }
+        let mut mu = vec![0.0; pairs.len()];
+        let mut k = 0;
+        for (p, pair) in pairs.iter().enumerate() {
+            while k < self.mu_pairs.len() && self.mu_pairs[k] < *pair {
+                k += 1;
             }
-            self.mu = mu;
+            if k < self.mu_pairs.len() && self.mu_pairs[k] == *pair {
+                mu[p] = self.mu[k];
+            }
         }
+        self.mu = mu;
         self.mu_pairs = Arc::clone(pairs);
     }
 
