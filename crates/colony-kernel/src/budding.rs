@@ -120,6 +120,59 @@ mod tests {
     fn bud_times_follow_maturity_delay_and_period() {
         assert_eq!(bud_time(0.75, 0.25, 1.0, 0), 1.0);
         assert_eq!(bud_time(0.75, 0.25, 1.0, 3), 4.0);
+        // A period other than 1, so that `k · period` and `k / period` differ.
+        assert_eq!(bud_time(0.5, 0.25, 0.5, 3), 2.25);
+    }
+
+    #[test]
+    fn mix_is_splitmix64() {
+        // SplitMix64 adds its increment to the state, then finalises: its published outputs from
+        // state 0 (0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, 0x06c45d188009454f) and from state
+        // 1234567 (Vigna's reference code, `splitmix64.c`) are `mix` of the states before each.
+        let gamma = 0x9e37_79b9_7f4a_7c15_u64;
+        let outputs =
+            |state: u64| [0, 1, 2].map(|i| mix(state.wrapping_add(gamma.wrapping_mul(i))));
+        assert_eq!(
+            outputs(0),
+            [
+                0xe220_a839_7b1d_cdaf,
+                0x6e78_9e6a_a1b9_65f4,
+                0x06c4_5d18_8009_454f
+            ]
+        );
+        assert_eq!(
+            outputs(1_234_567),
+            [
+                6_457_827_717_110_365_317,
+                3_203_168_211_198_807_973,
+                9_817_491_932_198_370_423
+            ]
+        );
+    }
+
+    #[test]
+    fn distinct_keys_give_distinct_uniforms() {
+        // Keys that differ in a low bit of the grain, the bud index or the stream must not
+        // collide (a key combined by `|` instead of `^` would merge some of them).
+        let mut seen = std::collections::HashSet::new();
+        for grain in 0..64 {
+            for k in 0..16 {
+                for stream in 0..8 {
+                    assert!(
+                        seen.insert(uniform(42, grain, k, stream).to_bits()),
+                        "({grain}, {k}, {stream})"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn adjacent_angles_at_the_edges() {
+        // No bud: no angle; no mother (a bud of any size on a point): the two sites are opposite.
+        assert_eq!(adjacent_angle(1.0, 0.0), 0.0);
+        assert_eq!(adjacent_angle(0.0, 0.0), 0.0);
+        assert!((adjacent_angle(0.0, 1.0) - std::f64::consts::PI).abs() < 1e-15);
     }
 
     #[test]

@@ -242,5 +242,69 @@ mod tests {
             damping: 0.0,
         };
         assert!((law.critical_time_step(1.0) - 1.0).abs() < 1e-15);
+        assert!((law.critical_time_step(9.0) - 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_dashpot_limits_the_step_to_two_mu_over_gamma() {
+        // k = 4: the spring's limit is 2 sqrt(mu / 4) = sqrt(mu); the dashpot's 2 mu / gamma.
+        let law = |damping| SpringDashpot {
+            stiffness: 4.0,
+            damping,
+        };
+        assert!(
+            (law(8.0).critical_time_step(1.0) - 0.25).abs() < 1e-15,
+            "dashpot"
+        );
+        assert!(
+            (law(1.0).critical_time_step(1.0) - 1.0).abs() < 1e-15,
+            "spring"
+        );
+        assert!(
+            (law(3.0).critical_time_step(9.0) - 3.0).abs() < 1e-15,
+            "spring"
+        );
+        assert!(
+            (law(12.0).critical_time_step(9.0) - 1.5).abs() < 1e-15,
+            "dashpot"
+        );
+    }
+
+    #[test]
+    fn the_critical_pair_overlaps_and_has_mass_on_both_sides() {
+        let law = SpringDashpot {
+            stiffness: 1.0,
+            damping: 0.0,
+        };
+        let r = [1.0; 6];
+        // A row far from the origin: 0–1, 1–2 and 2–3 overlap, 4–5 just touch (no overlap, no
+        // spring), 4 and 5 overlap nothing else. Grains 0 and 3 are massless; 1 and 2 (masses 1
+        // and 3, reduced mass 3/4) are the only overlapping pair with mass on both sides; 4–5 and
+        // 1–4 have smaller reduced masses (1/8 and 1/5).
+        let x = [8.5, 10.0, 11.5, 12.5, 30.0, 32.0].map(|x| DVec2::new(x, 0.0));
+        let m = [0.0, 1.0, 3.0, 0.0, 0.25, 0.25];
+        let contacts = ContactList::all_pairs(6);
+        let (dt, pair) = law.critical_step(&x, &r, &m, &contacts).unwrap();
+        assert_eq!(pair, [1, 2]);
+        assert!((dt - 2.0 * 0.75f64.sqrt()).abs() < 1e-15, "{dt}");
+        // Nothing overlapping with mass on both sides: no limit.
+        let m = [0.0, 1.0, 0.0, 0.0, 0.25, 0.25];
+        assert_eq!(law.critical_step(&x, &r, &m, &contacts), None);
+    }
+
+    #[test]
+    fn the_dashpot_damps_the_normal_approach() {
+        let law = SpringDashpot {
+            stiffness: 100.0,
+            damping: 10.0,
+        };
+        // Overlap 0.5, closing at relative speed 1 (each grain moving at 0.5 towards the other).
+        let x = [DVec2::ZERO, DVec2::new(1.5, 0.0)];
+        let v = [DVec2::new(0.5, 0.0), DVec2::new(-0.5, 0.0)];
+        let contacts = ContactList::all_pairs(2);
+        let mut f = [DVec2::ZERO; 2];
+        law.forces(&x, &v, &[1.0; 2], &contacts, &mut Vec::new(), &mut f);
+        assert_eq!(f[0], DVec2::new(-60.0, 0.0));
+        assert_eq!(f[1], DVec2::new(60.0, 0.0));
     }
 }

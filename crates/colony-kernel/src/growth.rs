@@ -136,5 +136,17 @@ mod tests {
         assert_eq!(law.radius_at(0.0), 0.05);
         assert!((law.radius_at(0.625) - 0.075).abs() < 1e-15);
         assert_eq!(law.radius_at(0.8), 0.1);
+        // Ṙ = (R_max − R₀) / T⁺ = 0.05 / 0.25; mature at t⁺ + T⁺.
+        assert!((law.rate() - 0.2).abs() < 1e-15);
+        assert_eq!(law.maturity_time(), 0.75);
+        let late = GrowthLaw {
+            birth_time: 2.0,
+            mature_time: 0.5,
+            initial_radius: 0.2,
+            max_radius: 1.0,
+        };
+        assert!((late.rate() - 1.6).abs() < 1e-15);
+        assert_eq!(late.maturity_time(), 2.5);
+        assert!((late.radius_at(2.25) - 0.6).abs() < 1e-15);
     }
 }

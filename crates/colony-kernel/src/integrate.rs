@@ -85,6 +85,10 @@ mod tests {
         let mut v = [DVec2::X];
         symplectic_euler(&mut x, &mut v, &[DVec2::ZERO], &[1.0], 1.0, 1.0);
         assert_eq!(v[0], DVec2::X * 0.5, "implicit decay 1/(1 + c dt/m)");
+        // A heavier grain decays more slowly: m = 4, c dt = 1, so v ← v / (1 + 1/4).
+        let mut v = [DVec2::X];
+        symplectic_euler(&mut x, &mut v, &[DVec2::ZERO], &[4.0], 1.0, 1.0);
+        assert_eq!(v[0], DVec2::X * 0.8, "implicit decay 1/(1 + c dt/m)");
     }
 
     #[test]
