@@ -284,6 +284,36 @@ mod tests {
     fn a_list_refuses_a_pair_beyond_its_grains() {
         let _ = ContactList::new(2, vec![[0, 2]]);
     }
+
+    #[test]
+    fn the_largest_overlap_names_its_first_pair_and_touching_is_none() {
+        // 0–1 and 2–3 overlap by 0.5 each, 4–5 just touch.
+        let x = [0.0, 1.5, 10.0, 11.5, 20.0, 22.0].map(|x| DVec2::new(x, 0.0));
+        let r = [1.0; 6];
+        assert_eq!(
+            max_overlap(&x, &r, &[[4, 5], [0, 1], [2, 3]]),
+            (0.5, Some([0, 1]))
+        );
+        assert_eq!(max_overlap(&x, &r, &[[4, 5]]), (0.0, None));
+        assert_eq!(max_overlap::<DVec2>(&[], &[], &[]), (0.0, None));
+    }
+
+    #[test]
+    fn kept_pairs_adopt_a_lists_equal_pairs_and_keep_other_ones() {
+        let list: Arc<[Pair]> = Arc::from(vec![[0, 1], [1, 2]]);
+        // Equal content in another allocation: shared afterwards.
+        let mut kept: Arc<[Pair]> = Arc::from(vec![[0, 1], [1, 2]]);
+        assert!(adopt_if_same(&mut kept, &list));
+        assert!(Arc::ptr_eq(&kept, &list));
+        // Already the list's own: still shared.
+        assert!(adopt_if_same(&mut kept, &list));
+        assert!(Arc::ptr_eq(&kept, &list));
+        // Other pairs: kept as they are.
+        let mut other: Arc<[Pair]> = Arc::from(vec![[0, 2]]);
+        let before = Arc::clone(&other);
+        assert!(!adopt_if_same(&mut other, &list));
+        assert!(Arc::ptr_eq(&other, &before));
+    }
 }
 
 /// A permutation of the grains along a Z-order (Morton) curve over cells of side `cell`:
@@ -556,6 +586,40 @@ mod grid_tests {
         assert_eq!(spatial_order(&x, 4.0), order, "deterministic");
     }
 
+    #[test]
+    fn spatial_order_runs_each_cell_in_index_order_wherever_the_grains_lie() {
+        // A 30 x 30 lattice of spacing 1/4 with its corner off the origin, scrambled; cells of 3
+        // (not a power of two times the spacing, so that no rescaled curve agrees by accident),
+        // and cells that are not positive and finite, which mean 1.
+        let n = 900usize;
+        let corner = DVec2::new(100.5, -7.25);
+        let x: Vec<DVec2> = (0..n)
+            .map(|k| {
+                let s = (k * 389) % n;
+                corner + DVec2::new((s % 30) as f64, (s / 30) as f64) * 0.25
+            })
+            .collect();
+        for (asked, side) in [
+            (3.0, 3.0),
+            (0.0, 1.0),
+            (-2.0, 1.0),
+            (f64::NAN, 1.0),
+            (f64::INFINITY, 1.0),
+        ] {
+            let cell = |g: &u32| {
+                let d = (x[*g as usize] - corner) / side;
+                (d.x.floor() as i64, d.y.floor() as i64)
+            };
+            let order = spatial_order(&x, asked);
+            let runs: Vec<&[u32]> = order.chunk_by(|a, b| cell(a) == cell(b)).collect();
+            let cells: std::collections::BTreeSet<_> = order.iter().map(cell).collect();
+            assert_eq!(runs.len(), cells.len(), "cell {asked}: a cell split in two");
+            for run in runs {
+                assert!(run.is_sorted(), "cell {asked}: ties out of index order");
+            }
+        }
+    }
+
     fn scatter<V: Vector>(n: usize, side: f64, seed: u64) -> (Vec<V>, Vec<f64>) {
         let x = (0..n)
             .map(|k| V::from_fn(|c| side * uniform(seed, k as u64, c as u32, 0)))
@@ -568,21 +632,30 @@ mod grid_tests {
 
     #[test]
     fn grid_finds_exactly_the_brute_force_pairs() {
+        // Each scene also far from the origin, where a grid that bins `x + lo` instead of
+        // `x − lo` would put grains in the wrong cells.
+        fn away<V: Vector>(x: &[V], shift: V) -> Vec<V> {
+            x.iter().map(|&x| x + shift).collect()
+        }
         for seed in 0..20 {
             let (x, r) = scatter::<DVec2>(300, 12.0, seed);
-            for skin in [1e-9, 0.1, 0.7] {
-                assert_eq!(
-                    grid_pairs(&x, &r, skin),
-                    pairs_within_brute_force(&x, &r, skin),
-                    "seed {seed}"
-                );
+            for x in [x.clone(), away(&x, DVec2::new(-523.25, 1000.5))] {
+                for skin in [1e-9, 0.1, 0.7] {
+                    assert_eq!(
+                        grid_pairs(&x, &r, skin),
+                        pairs_within_brute_force(&x, &r, skin),
+                        "seed {seed}"
+                    );
+                }
             }
             let (x, r) = scatter::<DVec3>(300, 6.0, seed);
-            assert_eq!(
-                grid_pairs(&x, &r, 0.2),
-                pairs_within_brute_force(&x, &r, 0.2),
-                "3-D seed {seed}"
-            );
+            for x in [x.clone(), away(&x, DVec3::new(77.0, -523.25, 1000.5))] {
+                assert_eq!(
+                    grid_pairs(&x, &r, 0.2),
+                    pairs_within_brute_force(&x, &r, 0.2),
+                    "3-D seed {seed}"
+                );
+            }
         }
     }
 
@@ -601,6 +674,12 @@ mod grid_tests {
             pairs_within_brute_force(&x, &r, 0.01)
         );
         assert!(grid_pairs::<DVec2>(&[DVec2::ZERO], &[1.0], 0.1).is_empty());
+        let two = [DVec2::ZERO, DVec2::new(1.0, 0.0)];
+        assert_eq!(grid_pairs(&two, &[0.5; 2], 0.1), vec![[0, 1]]);
+        // Exactly `R_i + R_j + skin` apart is not within it, for the grid and the reference.
+        let apart = [DVec2::ZERO, DVec2::new(1.25, 0.0)];
+        assert!(grid_pairs(&apart, &[0.5; 2], 0.25).is_empty());
+        assert!(pairs_within_brute_force(&apart, &[0.5; 2], 0.25).is_empty());
     }
 
     #[test]
@@ -621,6 +700,63 @@ mod grid_tests {
             seen += colour.len();
         }
         assert_eq!(seen, pairs.len());
+    }
+
+    /// Every pair in exactly one colour, no colour empty, no two pairs of a colour sharing a grain.
+    fn check_colouring(n: usize, pairs: &[Pair], colours: &[Vec<u32>]) {
+        let mut seen = vec![0; pairs.len()];
+        for colour in colours {
+            assert!(!colour.is_empty(), "an empty colour");
+            let mut grains = vec![false; n];
+            for &p in colour {
+                seen[p as usize] += 1;
+                for g in pairs[p as usize] {
+                    assert!(!std::mem::replace(&mut grains[g as usize], true));
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1));
+    }
+
+    #[test]
+    fn greedy_colours_are_few_and_survive_grains_of_more_than_64_pairs() {
+        // A chain: two colours, alternating.
+        let chain = [[0, 1], [1, 2], [2, 3], [3, 4]];
+        let colours = colour_pairs(5, &chain);
+        check_colouring(5, &chain, &colours);
+        assert_eq!(colours, vec![vec![0, 2], vec![1, 3]]);
+        // Two hubs, of 70 and 66 leaves, then the pair joining them: their colours pass the
+        // 64-bit masks, and the joining pair needs the first colour free at both (70).
+        let mut pairs: Vec<Pair> = (2..72).map(|l| [0, l]).collect();
+        pairs.extend((72..138).map(|l| [1, l]));
+        pairs.push([0, 1]);
+        let colours = colour_pairs(138, &pairs);
+        check_colouring(138, &pairs, &colours);
+        assert_eq!(colours.len(), 71);
+        assert_eq!(colours[70], vec![136]);
+    }
+
+    #[test]
+    fn packing_fractions_of_two_grains_have_closed_forms() {
+        // Two discs of radius r whose centres are 2a apart: R_g = a, R = √2 a, φ = r²/a².
+        let pair = [DVec2::new(-2.0, 1.0), DVec2::new(2.0, 1.0)];
+        assert!((packing_fraction(&pair, &[1.0, 1.0]) - 0.25).abs() < 1e-15);
+        // Radii 1 and 2 touching (centres 0 and 3): volume-weighted centre 2.4, R_g² = 1.44,
+        // R² = 2.88, φ = 5 / 2.88.
+        let touching = [DVec2::ZERO, DVec2::new(3.0, 0.0)];
+        let phi = packing_fraction(&touching, &[1.0, 2.0]);
+        assert!((phi - 5.0 / 2.88).abs() < 1e-14, "{phi}");
+        // Two unit spheres touching: R_g = 1, R = √(5/3), φ = 2 / (5/3)^{3/2}.
+        let spheres = [DVec3::new(0.0, 0.0, -1.0), DVec3::new(0.0, 0.0, 1.0)];
+        let phi = packing_fraction(&spheres, &[1.0, 1.0]);
+        assert!(
+            (phi - 2.0 / (5.0f64 / 3.0).powf(1.5)).abs() < 1e-14,
+            "{phi}"
+        );
+        // No grains, no volume, or a radius that is not a number: NaN.
+        assert!(packing_fraction::<DVec2>(&[], &[]).is_nan());
+        assert!(packing_fraction(&pair, &[0.0, 0.0]).is_nan());
+        assert!(packing_fraction(&pair, &[1.0, f64::NAN]).is_nan());
     }
 }
 

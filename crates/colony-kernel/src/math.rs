@@ -275,6 +275,10 @@ mod tests {
         let c = <DVec2 as Vector>::unit_from_uniforms(0.25, 0.0);
         assert!((c - DVec2::Y).length() < 1e-15);
         assert!((c.tilt(std::f64::consts::FRAC_PI_2, 0.1) + DVec2::X).length() < 1e-15);
+        // From `u = ½` on, clockwise.
+        for u in [0.5, 0.7] {
+            assert!((c.tilt(std::f64::consts::FRAC_PI_2, u) - DVec2::X).length() < 1e-15);
+        }
     }
 
     #[test]
@@ -285,6 +289,59 @@ mod tests {
         );
         assert_eq!(<DVec2 as Vector>::try_from_slice(&[1.0, 2.0, 3.0]), None);
         assert_eq!(<DVec3 as Vector>::try_from_slice(&[1.0, 2.0]), None);
+        assert_eq!(
+            <DVec3 as Vector>::try_from_slice(&[1.0, 2.0, 3.0]),
+            Some(DVec3::new(1.0, 2.0, 3.0))
+        );
         assert_eq!(DVec3::new(1.0, 2.0, 3.0).to_vec(), vec![1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn uniforms_map_to_the_sphere_by_height_and_azimuth() {
+        // z = 2u − 1, azimuth 2πv.
+        let at = |u, v| <DVec3 as Vector>::unit_from_uniforms(u, v);
+        assert!((at(0.0, 0.3) - DVec3::new(0.0, 0.0, -1.0)).length() < 1e-15);
+        assert!((at(0.5, 0.25) - DVec3::Y).length() < 1e-15);
+        assert!((at(0.75, 0.5) - DVec3::new(-(0.75f64.sqrt()), 0.0, 0.5)).length() < 1e-15);
+    }
+
+    #[test]
+    fn from_fn_fills_every_component_in_order() {
+        assert_eq!(
+            <DVec2 as Vector>::from_fn(|k| k as f64 + 0.5),
+            DVec2::new(0.5, 1.5)
+        );
+        assert_eq!(
+            <DVec3 as Vector>::from_fn(|k| k as f64 + 0.5),
+            DVec3::new(0.5, 1.5, 2.5)
+        );
+    }
+
+    #[test]
+    fn normalising_falls_back_on_the_first_axis() {
+        let unit = DVec2::new(3.0, 4.0).normalize_or_x();
+        assert!((unit - DVec2::new(0.6, 0.8)).length() < 1e-15, "{unit:?}");
+        assert_eq!(
+            DVec3::new(0.0, 0.0, -2.0).normalize_or_x(),
+            DVec3::new(0.0, 0.0, -1.0)
+        );
+        for bad in [
+            DVec2::ZERO,
+            DVec2::new(f64::INFINITY, 0.0),
+            DVec2::new(f64::NAN, 1.0),
+        ] {
+            assert_eq!(bad.normalize_or_x(), DVec2::X, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn a_vector_is_finite_only_when_every_component_is() {
+        assert!(Vector::is_finite(DVec2::new(1.0, -2.0)));
+        assert!(Vector::is_finite(DVec3::new(0.0, 1e300, -5.0)));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!Vector::is_finite(DVec2::new(1.0, bad)));
+            assert!(!Vector::is_finite(DVec2::new(bad, 1.0)));
+            assert!(!Vector::is_finite(DVec3::new(1.0, 2.0, bad)));
+        }
     }
 }
