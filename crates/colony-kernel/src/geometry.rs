@@ -753,6 +753,10 @@ mod grid_tests {
             (phi - 2.0 / (5.0f64 / 3.0).powf(1.5)).abs() < 1e-14,
             "{phi}"
         );
+        // The same far from the origin: `Σ v (x − c)·(x + c)` equals `Σ v |x − c|²` in exact
+        // arithmetic, but not in floating point at 10⁸.
+        let far = pair.map(|x| x + DVec2::new(1e8, -3e8));
+        assert!((packing_fraction(&far, &[1.0, 1.0]) - 0.25).abs() < 1e-12);
         // No grains, no volume, or a radius that is not a number: NaN.
         assert!(packing_fraction::<DVec2>(&[], &[]).is_nan());
         assert!(packing_fraction(&pair, &[0.0, 0.0]).is_nan());
