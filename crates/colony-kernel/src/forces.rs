@@ -252,22 +252,15 @@ mod tests {
             stiffness: 4.0,
             damping,
         };
-        assert!(
-            (law(8.0).critical_time_step(1.0) - 0.25).abs() < 1e-15,
-            "dashpot"
-        );
-        assert!(
-            (law(1.0).critical_time_step(1.0) - 1.0).abs() < 1e-15,
-            "spring"
-        );
-        assert!(
-            (law(3.0).critical_time_step(9.0) - 3.0).abs() < 1e-15,
-            "spring"
-        );
-        assert!(
-            (law(12.0).critical_time_step(9.0) - 1.5).abs() < 1e-15,
-            "dashpot"
-        );
+        for (damping, mu, limit, which) in [
+            (8.0, 1.0, 0.25, "dashpot"),
+            (1.0, 1.0, 1.0, "spring"),
+            (3.0, 9.0, 3.0, "spring"),
+            (12.0, 9.0, 1.5, "dashpot"),
+        ] {
+            let dt = law(damping).critical_time_step(mu);
+            assert!((dt - limit).abs() < 1e-15, "{which}: {dt}");
+        }
     }
 
     #[test]
