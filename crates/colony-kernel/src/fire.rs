@@ -309,6 +309,150 @@ mod tests {
         }
     }
 
+    /// FIRE as the module docs state it, written plainly: all pairs, serial sums, no buffers.
+    /// Returns the positions after `iterations` iterations (or fewer, once the largest overlap
+    /// is at most `tolerance` or a grain has moved farther than `travel`), the iterations
+    /// taken, and how many were uphill and how many grew the step.
+    fn textbook_fire(
+        x0: &[DVec2],
+        r: &[f64],
+        m: &[f64],
+        [dt_max, tolerance, travel]: [f64; 3],
+        iterations: u32,
+    ) -> (Vec<DVec2>, u32, [u32; 2]) {
+        let n = x0.len();
+        let mut counts = [0; 2];
+        let mut x = x0.to_vec();
+        let mut v = vec![DVec2::ZERO; n];
+        let (mut dt, mut alpha, mut downhill) = (DT_START * dt_max, ALPHA_START, 0);
+        for it in 0..iterations {
+            let mut a = vec![DVec2::ZERO; n];
+            let mut worst: f64 = 0.0;
+            for i in 0..n {
+                for j in i + 1..n {
+                    let d = x[i] - x[j];
+                    let xi = (r[i] + r[j] - d.length()).max(0.0);
+                    worst = worst.max(xi);
+                    let push = d.normalize() * xi;
+                    let total = m[i] + m[j];
+                    a[i] += push * (m[j] / total);
+                    a[j] -= push * (m[i] / total);
+                }
+            }
+            if worst <= tolerance {
+                return (x, it, counts);
+            }
+            let power: f64 = (0..n).map(|k| m[k] * a[k].dot(v[k])).sum();
+            let v_norm = (0..n).map(|k| m[k] * v[k].dot(v[k])).sum::<f64>().sqrt();
+            let a_norm = (0..n).map(|k| m[k] * a[k].dot(a[k])).sum::<f64>().sqrt();
+            let mut back = 0.0;
+            if power > 0.0 {
+                for k in 0..n {
+                    v[k] = v[k] * (1.0 - alpha) + a[k] * (alpha * v_norm / a_norm);
+                }
+                downhill += 1;
+                if downhill > N_MIN {
+                    counts[1] += 1;
+                    dt = (dt * F_INC).min(dt_max);
+                    alpha *= F_ALPHA;
+                }
+            } else {
+                counts[0] += 1;
+                downhill = 0;
+                dt = (dt * F_DEC).max(DT_MIN * dt_max);
+                alpha = ALPHA_START;
+                back = 0.5 * dt;
+            }
+            for k in 0..n {
+                let old = v[k];
+                if back > 0.0 {
+                    v[k] = DVec2::ZERO;
+                }
+                v[k] += a[k] * dt;
+                x[k] += v[k] * dt - old * back;
+            }
+            if (0..n).any(|k| (x[k] - x0[k]).length() > travel) {
+                return (x, it + 1, counts);
+            }
+        }
+        (x, iterations, counts)
+    }
+
+    #[test]
+    fn the_iterations_are_the_textbook_rules() {
+        // A packing whose relaxation goes uphill and downhill, at a step limit of 0.7 (not 1,
+        // where a product and a quotient of it cannot be told apart).
+        let (x0, r, m) = packing(60);
+        let contacts = ContactList::all_pairs(x0.len());
+        let cases = [1, 2, 7, 8, 40, 400].map(|k| (k, f64::INFINITY));
+        for (iterations, travel) in cases.into_iter().chain([(400, 0.3), (400, 1.0)]) {
+            let (want, taken, [uphill, grown]) =
+                textbook_fire(&x0, &r, &m, [0.7, 1e-3, travel], iterations);
+            if iterations == 400 && travel.is_infinite() {
+                assert!(uphill > 2 && grown > 10, "{uphill} uphill, {grown} grown");
+            }
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
+            let p = RelaxParams {
+                max_iterations: iterations,
+                factor: 0.7,
+                ..params(Method::Fire, travel)
+            };
+            let report = Relaxer::new().relax(&mut x, &mut d, &r, &m, &contacts, &p);
+            assert_eq!(report.iterations, taken, "after {iterations}, {travel}");
+            let far = (0..x.len()).any(|k| (want[k] - x0[k]).length() > travel);
+            assert_eq!(far, travel.is_finite(), "the allowance {travel} is reached");
+            assert_eq!(report.outran, far, "after {iterations}, {travel}");
+            if far {
+                assert!(taken < iterations && taken > 1, "{taken} of {iterations}");
+                assert_eq!(report.max_overlap, max_overlap(&x, &r, &contacts.pairs).0);
+            }
+            assert_eq!(report.converged, taken < iterations && !far);
+            assert_eq!(
+                report.pair_visits,
+                u64::from(taken) * contacts.pairs.len() as u64
+            );
+            for k in 0..x.len() {
+                assert!(
+                    (x[k] - want[k]).length() <= 1e-12,
+                    "grain {k} after {iterations}: {} vs {}",
+                    x[k],
+                    want[k]
+                );
+                assert!((x[k] - x0[k] - d[k]).length() <= 1e-12, "displacement {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_reset_forgets_the_motion_of_a_call_stopped_at_its_allowance() {
+        let (x0, r, m) = packing(200);
+        let contacts = ContactList::all_pairs(x0.len());
+        let stopped = params(Method::Fire, 0.02);
+        // Two relaxers stopped at their allowance at the same state; one is then reset.
+        let stop = || {
+            let mut relaxer = Relaxer::new();
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
+            assert!(
+                relaxer
+                    .relax(&mut x, &mut d, &r, &m, &contacts, &stopped)
+                    .outran
+            );
+            (relaxer, x, d)
+        };
+        let (mut kept, mut continued, mut d) = stop();
+        let (mut reset, mut restarted, mut e) = stop();
+        assert_eq!(continued, restarted);
+        let mut again = continued.clone();
+        kept.relax(&mut continued, &mut d, &r, &m, &contacts, &stopped);
+        reset.reset();
+        let a = reset.relax(&mut restarted, &mut e, &r, &m, &contacts, &stopped);
+        let mut f = vec![DVec2::ZERO; x0.len()];
+        let b = Relaxer::new().relax(&mut again, &mut f, &r, &m, &contacts, &stopped);
+        assert_eq!(a, b);
+        assert_eq!(restarted, again, "a reset relaxer moves as a new one");
+        assert_ne!(continued, again, "without the reset the motion continues");
+    }
+
     #[test]
     fn a_dense_packing_relaxes_in_far_fewer_iterations_than_by_jacobi() {
         let (x0, r, m) = packing(1000);
