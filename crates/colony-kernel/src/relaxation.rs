@@ -996,6 +996,32 @@ mod tests {
     }
 
     #[test]
+    fn averaging_divides_each_pairs_move_by_its_grains_larger_contact_count() {
+        // The chain's middle disc has two overlapping contacts, so with averaging each pair's
+        // move is halved: both overlaps shrink by a factor 3/4 a sweep instead of 1/2, and `0.5 q^k <= 1e-12` takes 39 sweeps for q = 1/2 and 94 for q = 3/4. The
+        // middle disc never moves; the outer ones end 0.5 out either way.
+        for (method, sweeps) in [(Method::Jacobi, 39), (Method::JacobiAveraged, 94)] {
+            let (x, rep) = chain(method, 1.0);
+            assert!(rep.converged, "{method:?}");
+            assert_eq!(rep.iterations, sweeps, "{method:?}");
+            assert_eq!(rep.pair_visits, u64::from(sweeps) * 3, "{method:?}");
+            assert_eq!(x[1], DVec2::new(1.5, 0.0), "{method:?}");
+            assert!((x[0].x + 0.5).abs() < 1e-11 && (x[2].x - 3.5).abs() < 1e-11);
+        }
+        // A lone overlapping pair has counts of one: averaging changes nothing.
+        let (r, m) = ([1.0, 0.5], [2.0, 1.0]);
+        let x0 = [DVec2::ZERO, DVec2::new(1.0, 0.0)];
+        let (mut a, mut b) = (x0, x0);
+        relax_all(&mut a, &r, &m, &params(1.0));
+        let averaged = RelaxParams {
+            method: Method::JacobiAveraged,
+            ..params(1.0)
+        };
+        let rep = relax_all(&mut b, &r, &m, &averaged);
+        assert_eq!((a, rep.iterations), (b, 1));
+    }
+
+    #[test]
     fn pgs_reaches_the_least_displacement_state_even_over_relaxed() {
         // min sum |dx|^2 with no overlap: the middle disc stays, the outer ones move out by 0.5.
         let expected = [-0.5, 1.5, 3.5];
