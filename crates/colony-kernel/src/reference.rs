@@ -213,6 +213,85 @@ mod tests {
         assert!((vm + ratio * vb).abs() < 1e-15);
     }
 
+    /// The paper's scene with the bud starting at radius 0.02 (so `w(R₀)` and `w'(R₀)` are not
+    /// zero, as they are from nothing).
+    fn from_a_seedling(dimension: u32) -> TwoGrainReference {
+        let mut r = paper(dimension);
+        r.bud.initial_radius = 0.02;
+        r
+    }
+
+    #[test]
+    fn error_coefficients_predict_the_discrete_sums() {
+        // The mother's discrete shift is the sum over steps of the bud's share times the step's
+        // growth, the share taken at the step's end or at its midpoint; against the closed form
+        // its error over dt (end) or dt² (midpoint) must approach the coefficients.
+        for d in [2, 3] {
+            let r = from_a_seedling(d);
+            let (b, steps) = (r.bud, 2000);
+            let dr = (b.max_radius - b.initial_radius) / f64::from(steps);
+            let dt = b.mature_time / f64::from(steps);
+            let at = |k: f64| b.initial_radius + k * dr;
+            let exact = -r.mother_shift(b.max_radius);
+            let end: f64 = -(1..=steps)
+                .map(|k| r.bud_share(at(f64::from(k))) * dr)
+                .sum::<f64>();
+            let mid: f64 = -(0..steps)
+                .map(|k| r.bud_share(at(f64::from(k) + 0.5)) * dr)
+                .sum::<f64>();
+            let (e1, c1) = ((end - exact) / dt, r.end_of_step_error_per_dt());
+            let (e2, c2) = ((mid - exact) / (dt * dt), r.midpoint_error_per_dt2());
+            assert!((e1 / c1 - 1.0).abs() < 1e-3, "d = {d}: end {e1} vs {c1}");
+            assert!(
+                (e2 / c2 - 1.0).abs() < 1e-3,
+                "d = {d}: midpoint {e2} vs {c2}"
+            );
+        }
+    }
+
+    #[test]
+    fn shares_and_their_slopes_at_the_edges() {
+        for d in [2, 3] {
+            let r = paper(d);
+            // A bud of nothing takes no share, and the share grows from zero slope.
+            assert_eq!(r.bud_share(0.0), 0.0);
+            assert_eq!(r.bud_share_derivative(0.0), 0.0);
+            // Equal grains share equally; a huge bud takes nearly all.
+            assert!((r.bud_share(0.1) - 0.5).abs() < 1e-15);
+            assert!(r.bud_share(1e3) > 1.0 - 1e-8);
+            // Two massless grains share equally, as `relaxation::shares` has them.
+            let mut massless = r;
+            massless.mother_radius = 0.0;
+            assert_eq!(massless.bud_share(0.0), 0.5);
+        }
+    }
+
+    #[test]
+    fn the_bud_moves_only_while_it_grows() {
+        for d in [2, 3] {
+            let r = from_a_seedling(d);
+            let rate = r.bud.rate();
+            assert!((rate - 0.32).abs() < 1e-15);
+            // Before birth and from maturity on, nothing moves.
+            for t in [0.0, 0.499, 0.75, 0.8, 2.0] {
+                assert_eq!(r.velocities_at(t), (0.0, 0.0), "d = {d}, t = {t}");
+            }
+            // At birth the seedling of radius 0.02 already takes its share.
+            let w = r.bud_share(0.02);
+            assert!(w > 0.0);
+            let (vm, vb) = r.velocities_at(0.5);
+            assert!((vm + w * rate).abs() < 1e-15 && (vb - (1.0 - w) * rate).abs() < 1e-15);
+            // Just before maturity, at nearly equal radii, the shares are nearly equal.
+            let (vm, vb) = r.velocities_at(0.749_999);
+            assert!((vm + 0.5 * rate).abs() < 1e-5 && (vb - 0.5 * rate).abs() < 1e-5);
+            // The mother is pushed by the integral of the share from the seedling's radius.
+            let (xm, xb) = r.positions_at(0.75);
+            let q = simpson(|s| r.bud_share(s), 0.02, 0.1, 2000);
+            assert!((xm - (1.0 - q)).abs() < 1e-13, "d = {d}");
+            assert!((xb - xm - 0.2).abs() < 1e-15);
+        }
+    }
+
     #[test]
     fn error_coefficients_of_the_paper_scene() {
         let r = paper(2);
