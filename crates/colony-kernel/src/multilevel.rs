@@ -239,6 +239,26 @@ mod tests {
     }
 
     #[test]
+    fn degenerate_scenes_and_cells_have_no_levels() {
+        let x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let m = vec![1.0; 3];
+        let all = ContactList::all_pairs(3);
+        assert_eq!(
+            build_hierarchy(&x, &m, &all, 1.0).len(),
+            2,
+            "the scene has levels"
+        );
+        assert!(build_hierarchy(&x[..1], &m[..1], &ContactList::all_pairs(1), 1.0).is_empty());
+        assert!(build_hierarchy(&x, &m, &ContactList::new(3, Vec::new()), 1.0).is_empty());
+        for cell in [0.0, -1.0, f64::NAN] {
+            assert!(
+                build_hierarchy(&x, &m, &all, cell).is_empty(),
+                "cell {cell}"
+            );
+        }
+    }
+
+    #[test]
     fn a_level_sweep_separates_two_clusters_rigidly_and_keeps_momentum() {
         // Two rigid blocks of two discs each, overlapping across the block boundary by 0.5.
         let mut x = vec![
@@ -255,7 +275,10 @@ mod tests {
         assert_eq!(level.masses, vec![2.0, 4.0]);
         let mut d = vec![DVec2::ZERO; 4];
         let mut mu = vec![0.0; level.pairs.len()];
-        relax_level(level, &mut x, &mut d, &r, &contacts.pairs, &mut mu, 1.0, 1);
+        let visits = relax_level(level, &mut x, &mut d, &r, &contacts.pairs, &mut mu, 1.0, 1);
+        // The work is the fine pairs crossing between the blocks, each visited once a sweep.
+        assert_eq!(level.crossing.len(), 4);
+        assert_eq!(visits, 4);
         assert!(
             ((x[2] - x[1]).length() - 2.0).abs() < 1e-12,
             "crossing pair now touching"
