@@ -951,6 +951,14 @@ mod tests {
     }
 
     #[test]
+    fn shares_are_the_other_grains_mass_fraction() {
+        assert_eq!(shares(1.0, 3.0), (0.75, 0.25));
+        assert_eq!(shares(2.0, 0.0), (0.0, 1.0));
+        // Two massless grains share equally (not 0/0).
+        assert_eq!(shares(0.0, 0.0), (0.5, 0.5));
+    }
+
+    #[test]
     fn massless_grain_takes_the_whole_move() {
         let r = [1.0, 0.5];
         let m = [2.0, 0.0];
@@ -982,6 +990,60 @@ mod tests {
         assert_eq!(rep.iterations, 2);
         assert!(rep.max_overlap > 1e-12);
         assert!(rep.worst_pair.is_some());
+    }
+
+    #[test]
+    fn the_worst_pair_is_the_largest_overlap_first_in_pair_order() {
+        // Discs 0-1 and 1-2 overlap by 0.5, 2-3 by `last`; no sweep is allowed, so the report
+        // is the measurement of the start.
+        for method in [Method::Jacobi, Method::Pgs, Method::GaussSeidel] {
+            for (last, worst, pair) in [(0.25, 0.5, [0, 1]), (0.75, 0.75, [2, 3])] {
+                let mut x = vec![
+                    DVec2::ZERO,
+                    DVec2::new(1.5, 0.0),
+                    DVec2::new(3.0, 0.0),
+                    DVec2::new(5.0 - last, 0.0),
+                ];
+                let p = RelaxParams {
+                    method,
+                    ..RelaxParams::jacobi(1e-12, 0, 1.0)
+                };
+                let rep = relax_all(&mut x, &[1.0; 4], &[1.0; 4], &p);
+                assert!(!rep.converged && rep.iterations == 0, "{method:?}");
+                assert_eq!(rep.max_overlap, worst, "{method:?}");
+                assert_eq!(rep.worst_pair, Some(pair), "{method:?}");
+                assert_eq!(rep.max_held_gap, 0.0);
+            }
+            // Nothing overlaps: no worst pair.
+            let mut x = vec![DVec2::ZERO, DVec2::new(2.5, 0.0)];
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 0, 1.0)
+            };
+            let rep = relax_all(&mut x, &[1.0; 2], &[1.0; 2], &p);
+            assert!(rep.converged && rep.worst_pair.is_none() && rep.max_overlap == 0.0);
+        }
+    }
+
+    #[test]
+    fn pgs_reports_the_gap_of_a_pair_holding_a_separation() {
+        // One sweep at 1.5 separates an overlap of 0.5 by 0.75: a gap of 0.25 held open.
+        // `Pgs` reports it (and is not done); `GaussSeidel`, which cannot take it back, does not.
+        for (method, held) in [(Method::Pgs, 0.25), (Method::GaussSeidel, 0.0)] {
+            let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0)];
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 1, 1.5)
+            };
+            let rep = relax_all(&mut x, &[1.0; 2], &[1.0; 2], &p);
+            assert_eq!(rep.iterations, 1);
+            assert_eq!(rep.max_overlap, 0.0, "{method:?}");
+            assert!(
+                (rep.max_held_gap - held).abs() < 1e-15,
+                "{method:?}: {rep:?}"
+            );
+            assert_eq!(rep.converged, method == Method::GaussSeidel, "{method:?}");
+        }
     }
 
     fn chain(method: Method, factor: f64) -> (Vec<DVec2>, RelaxReport) {
