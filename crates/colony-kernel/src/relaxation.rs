@@ -1046,6 +1046,63 @@ mod tests {
         }
     }
 
+    #[test]
+    fn methods_that_scale_by_mass_fall_back_on_pgs_for_a_massless_grain() {
+        // The chain with a massless last disc, over-relaxed: `Pgs` moves the first two discs
+        // 0.25 apart each and the massless one out to touch; the dual methods and `Fire`
+        // cannot scale by a zero mass and must give `Pgs`'s answer, bit for bit.
+        let (r, m) = ([1.0; 3], [1.0, 1.0, 0.0]);
+        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let run = |method| {
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.5)
+            };
+            let mut relaxer = Relaxer::new();
+            let rep = relaxer.relax(&mut x, &mut d, &r, &m, &ContactList::all_pairs(3), &p);
+            let mu = relaxer.separations().1.to_vec();
+            (x, d, rep, mu)
+        };
+        let pgs = run(Method::Pgs);
+        assert!(pgs.2.converged);
+        for (k, want) in [-0.25, 1.75, 3.75].into_iter().enumerate() {
+            assert!((pgs.0[k].x - want).abs() < 1e-11, "{:?}", pgs.0);
+        }
+        for method in [Method::Mprgp, Method::InteriorPoint, Method::Fire] {
+            assert_eq!(run(method), pgs, "{method:?}");
+        }
+    }
+
+    #[test]
+    fn a_continued_pgs_call_applies_no_warm_start() {
+        // Once settled, a continued call has nothing to do; a fresh call with the same warm
+        // start re-applies the separations and must sweep to take them back.
+        let (r, m) = ([1.0; 2], [1.0; 2]);
+        let list = ContactList::all_pairs(2);
+        let p = RelaxParams {
+            method: Method::Pgs,
+            warm_start: 1.0,
+            ..RelaxParams::jacobi(1e-12, 100, 1.0)
+        };
+        let settle = || {
+            let mut relaxer = Relaxer::new();
+            let (mut x, mut d) = (
+                vec![DVec2::ZERO, DVec2::new(1.5, 0.0)],
+                vec![DVec2::ZERO; 2],
+            );
+            assert!(relaxer.relax(&mut x, &mut d, &r, &m, &list, &p).converged);
+            (relaxer, x, d)
+        };
+        let (mut relaxer, mut x, mut d) = settle();
+        let settled = x.clone();
+        let rep = relaxer.relax_continued(&mut x, &mut d, &r, &m, &list, &p);
+        assert_eq!((rep.iterations, &x), (0, &settled));
+        let (mut relaxer, mut x, mut d) = settle();
+        let rep = relaxer.relax(&mut x, &mut d, &r, &m, &list, &p);
+        assert!(rep.converged && rep.iterations > 0, "{rep:?}");
+    }
+
     fn chain(method: Method, factor: f64) -> (Vec<DVec2>, RelaxReport) {
         // Three equal discs in a row, each neighbour pair overlapping by 0.5.
         let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
