@@ -723,7 +723,7 @@ fn interior_point<V: Vector>(
     };
     let attempt = |holding: &[bool], lambda: &[f64], counts: &mut Counts, mu: &mut [f64]| {
         try_crossover(
-            problem, cache, applied, holding, lambda, tolerance, counts, mu,
+            problem, cache, applied, holding, lambda, tolerance, budget, counts, mu,
         )
     };
     let mut last_held: Option<Vec<bool>> = None;
@@ -762,6 +762,9 @@ fn interior_point<V: Vector>(
                 return done;
             }
             crossed = Some(holding.clone());
+            if counts.factorisations >= budget {
+                break;
+            }
         }
         last_held = Some(holding);
 
@@ -805,7 +808,8 @@ fn interior_point<V: Vector>(
 }
 
 /// A crossover from the pairs `holding`; the report if its answer passes the solvers' test
-/// (and then `mu` holds it).
+/// (and then `mu` holds it). Like the interior steps, it makes no factorisation once the solve
+/// has made `budget`.
 #[expect(
     clippy::too_many_arguments,
     reason = "the solve's state, passed through as it is"
@@ -817,10 +821,13 @@ fn try_crossover<V: Vector>(
     holding: &[bool],
     lambda: &[f64],
     tolerance: f64,
+    budget: u32,
     counts: &mut Counts,
     mu: &mut [f64],
 ) -> Option<LinearSolve> {
-    let lambda = crossover(problem, cache, applied, holding, lambda, tolerance, counts)?;
+    let lambda = crossover(
+        problem, cache, applied, holding, lambda, tolerance, budget, counts,
+    )?;
     let trial = problem.separations(&lambda);
     let held = passes(problem, applied, &trial, tolerance, counts)?;
     mu.copy_from_slice(&trial);
@@ -829,7 +836,8 @@ fn try_crossover<V: Vector>(
 
 /// Holds the pairs of `active` at contact exactly, then corrects the set: releases a pair that
 /// pulls, adds a pair that overlaps, at most [`MAX_CROSSOVER_STEPS`] times. Returns the
-/// multipliers once the set is consistent.
+/// multipliers once the set is consistent, or `None` if it is not by then or the solve's
+/// factorisations reach `budget` first.
 ///
 /// Holding is by multiplier rounds in correction form: from the exact gaps `g` of the current
 /// multipliers (the moves they stand for, not the solve's `z`), solve
@@ -837,6 +845,10 @@ fn try_crossover<V: Vector>(
 /// `κ_p = `[`PENALTY`]` ρ_p`. Each round is a penalty step (contracting a mode of eigenvalue `e`
 /// by `1 / (1 + β e)`) and an iterative refinement at once: the factor's own inaccuracy, about
 /// `4 β` times round-off, is corrected by the next round's exact residual.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the solve's state, passed through as it is"
+)]
 fn crossover<V: Vector>(
     problem: &Problem<'_, '_, V>,
     cache: &Cache,
@@ -844,6 +856,7 @@ fn crossover<V: Vector>(
     active: &[bool],
     lambda: &[f64],
     tolerance: f64,
+    budget: u32,
     counts: &mut Counts,
 ) -> Option<Vec<f64>> {
     let lin = problem.lin;
@@ -870,6 +883,9 @@ fn crossover<V: Vector>(
                 }
             })
             .collect();
+        if counts.factorisations >= budget {
+            return None;
+        }
         let factor = problem.factorise(cache, &kappa)?;
         counts.factorisations += 1;
         gaps(&lambda, &mut g, counts);

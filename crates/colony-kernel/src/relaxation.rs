@@ -1103,6 +1103,85 @@ mod tests {
         assert!(rep.converged && rep.iterations > 0, "{rep:?}");
     }
 
+    /// `n` discs of radius 0.9-1.3 on a jittered lattice of spacing 1.6: heavy overlaps, whose
+    /// relaxation re-linearises several times.
+    fn crowd(n: usize) -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+        let side = (n as f64).sqrt().ceil() as usize;
+        let mut state = 0x0123_4567_89ab_cdef_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let x = (0..n)
+            .map(|k| {
+                let (i, j) = ((k % side) as f64, (k / side) as f64);
+                DVec2::new(1.6 * i + 0.3 * next(), 1.6 * j + 0.3 * next())
+            })
+            .collect();
+        let r: Vec<f64> = (0..n).map(|_| 0.9 + 0.4 * next()).collect();
+        let m = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+        (x, r, m)
+    }
+
+    #[test]
+    fn the_dual_methods_and_multilevel_keep_to_their_sweep_budget() {
+        let (x0, r, m) = crowd(100);
+        let list = ContactList::new(x0.len(), crate::geometry::grid_pairs(&x0, &r, 1.0));
+        for method in [
+            Method::Apgd,
+            Method::Mprgp,
+            Method::InteriorPoint,
+            Method::Multilevel,
+        ] {
+            for budget in [1, 2, 3, 5, 8, 13, 21, 34, 55, 89, 144] {
+                let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
+                let p = RelaxParams {
+                    method,
+                    ..RelaxParams::jacobi(1e-9, budget, 1.0)
+                };
+                let rep = Relaxer::new().relax(&mut x, &mut d, &r, &m, &list, &p);
+                assert!(
+                    rep.iterations <= budget,
+                    "{method:?}: {rep:?} over {budget}"
+                );
+                assert!(
+                    rep.converged || rep.iterations == budget,
+                    "{method:?}: stopped at {} of {budget}",
+                    rep.iterations
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_zero_warm_start_ignores_the_last_steps_separations() {
+        // A relaxer that has solved a crowd and then meets it again, one disc moved, with no
+        // warm start does exactly what a new one does.
+        let (x0, r, m) = crowd(100);
+        let list = ContactList::new(x0.len(), crate::geometry::grid_pairs(&x0, &r, 1.0));
+        for method in [Method::Apgd, Method::Mprgp, Method::InteriorPoint] {
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-9, 100_000, 1.0)
+            };
+            let mut second = x0.clone();
+            second[99] += DVec2::new(0.1, 0.0);
+            let mut used = Relaxer::new();
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
+            assert!(used.relax(&mut x, &mut d, &r, &m, &list, &p).converged);
+            assert!(used.separations().1.iter().any(|&mu| mu > 0.0));
+            let (mut a, mut b) = (second.clone(), second);
+            let mut e = vec![DVec2::ZERO; x0.len()];
+            let rep_used = used.relax(&mut a, &mut e, &r, &m, &list, &p);
+            let mut f = vec![DVec2::ZERO; x0.len()];
+            let rep_new = Relaxer::new().relax(&mut b, &mut f, &r, &m, &list, &p);
+            assert_eq!(rep_used, rep_new, "{method:?}");
+            assert_eq!(a, b, "{method:?}");
+        }
+    }
+
     fn chain(method: Method, factor: f64) -> (Vec<DVec2>, RelaxReport) {
         // Three equal discs in a row, each neighbour pair overlapping by 0.5.
         let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
