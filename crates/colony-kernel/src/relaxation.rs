@@ -1151,6 +1151,13 @@ mod tests {
                     "{method:?}: stopped at {} of {budget}",
                     rep.iterations
                 );
+                // The dual methods' work is whole passes over the pairs, at least one an
+                // iteration.
+                if method != Method::Multilevel {
+                    let np = list.pairs.len() as u64;
+                    assert_eq!(rep.pair_visits % np, 0, "{method:?}");
+                    assert!(rep.pair_visits >= np * u64::from(rep.iterations.max(1)));
+                }
             }
         }
     }
@@ -1257,6 +1264,20 @@ mod tests {
         assert_eq!(pairs, &[[0, 1], [0, 2], [1, 2]]);
         // [0, 1] → [0, 2], [0, 2] → [1, 2], [1, 2] → [0, 1], then sorted.
         assert_eq!(mu, &[0.3, 0.1, 0.2]);
+    }
+
+    #[test]
+    fn a_new_list_keeps_the_separations_of_the_pairs_it_keeps() {
+        let mut relaxer = Relaxer::<DVec2>::new();
+        relaxer.set_separations(
+            vec![[0, 1], [0, 2], [1, 2], [2, 5]],
+            vec![0.1, 0.2, 0.3, 0.4],
+        );
+        let list: Arc<[Pair]> = vec![[0, 2], [1, 2], [1, 3], [2, 5], [4, 5]].into();
+        relaxer.remap(&list);
+        let (pairs, mu) = relaxer.separations();
+        assert_eq!(pairs, &list[..]);
+        assert_eq!(mu, &[0.2, 0.3, 0.0, 0.4, 0.0]);
     }
 
     #[test]
