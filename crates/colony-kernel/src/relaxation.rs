@@ -1281,6 +1281,30 @@ mod tests {
     }
 
     #[test]
+    fn a_pgs_warm_start_from_the_same_problem_lands_on_its_answer() {
+        // The chain solved once; from the same start again, the full warm start applies the
+        // separations found and lands on the least-displacement state with no sweep.
+        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let list = ContactList::all_pairs(3);
+        let p = RelaxParams {
+            method: Method::Pgs,
+            warm_start: 1.0,
+            ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+        };
+        let mut relaxer = Relaxer::new();
+        let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+        let first = relaxer.relax(&mut x, &mut d, &[1.0; 3], &[1.0; 3], &list, &p);
+        assert!(first.converged && first.iterations > 1, "{first:?}");
+        let (mut y, mut e) = (x0, vec![DVec2::ZERO; 3]);
+        let again = relaxer.relax(&mut y, &mut e, &[1.0; 3], &[1.0; 3], &list, &p);
+        assert!(again.converged, "{again:?}");
+        assert!(again.iterations <= 1, "{again:?}");
+        for (k, want) in [-0.5, 1.5, 3.5].into_iter().enumerate() {
+            assert!((y[k].x - want).abs() < 1e-11, "{y:?}");
+        }
+    }
+
+    #[test]
     fn pgs_warm_start_is_taken_back_when_not_needed() {
         // Solve once; then the same overlap-free state with a full warm start must return to it.
         let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0)];
