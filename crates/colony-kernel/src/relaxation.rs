@@ -938,6 +938,29 @@ mod tests {
     }
 
     #[test]
+    fn every_sweep_separates_a_lone_pair_outward_in_one_go() {
+        // Radii 1 and 0.5 at distance 1: the small disc, a quarter of the mass, moves out by
+        // 0.4 and the large one by 0.1, whichever way the sweep visits the pair.
+        for method in [
+            Method::Jacobi,
+            Method::JacobiAveraged,
+            Method::GaussSeidel,
+            Method::Pgs,
+            Method::Multilevel,
+        ] {
+            let mut x = [DVec2::ZERO, DVec2::new(1.0, 0.0)];
+            let p = RelaxParams {
+                method,
+                ..params(1.0)
+            };
+            let rep = relax_all(&mut x, &[1.0, 0.5], &[4.0, 1.0], &p);
+            assert!(rep.converged && rep.iterations == 1, "{method:?}: {rep:?}");
+            assert!((x[0].x + 0.1).abs() < 1e-15, "{method:?}: {x:?}");
+            assert!((x[1].x - 1.4).abs() < 1e-15, "{method:?}: {x:?}");
+        }
+    }
+
+    #[test]
     fn factor_below_one_converges_geometrically_to_the_same_state() {
         let r = [0.5, 0.5];
         let m = [1.0, 3.0];
