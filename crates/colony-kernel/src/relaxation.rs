@@ -1256,6 +1256,12 @@ mod tests {
         for factor in [1.0, 1.5] {
             let (x, rep) = chain(Method::Pgs, factor);
             assert!(rep.converged && rep.max_held_gap <= 1e-12, "{rep:?}");
+            assert!(rep.iterations > 2, "{rep:?}");
+            assert_eq!(
+                rep.pair_visits,
+                u64::from(rep.iterations) * 3,
+                "all pairs a sweep"
+            );
             for k in 0..3 {
                 assert!(
                     (x[k].x - expected[k]).abs() < 1e-11,
