@@ -384,17 +384,18 @@ mod tests {
         // where a product and a quotient of it cannot be told apart).
         let (x0, r, m) = packing(60);
         let contacts = ContactList::all_pairs(x0.len());
-        let cases = [1, 2, 7, 8, 40, 400].map(|k| (k, f64::INFINITY));
-        for (iterations, travel) in cases.into_iter().chain([(400, 0.3), (400, 1.0)]) {
+        let cases = [1, 2, 7, 8, 40, 400].map(|k| (k, f64::INFINITY, 0.7));
+        let more = [(400, 0.3, 0.7), (400, 1.0, 0.7), (60, f64::INFINITY, 6.0)];
+        for (iterations, travel, dt_max) in cases.into_iter().chain(more) {
             let (want, taken, [uphill, grown]) =
-                textbook_fire(&x0, &r, &m, [0.7, 1e-3, travel], iterations);
+                textbook_fire(&x0, &r, &m, [dt_max, 1e-3, travel], iterations);
             if iterations == 400 && travel.is_infinite() {
                 assert!(uphill > 2 && grown > 10, "{uphill} uphill, {grown} grown");
             }
             let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
             let p = RelaxParams {
                 max_iterations: iterations,
-                factor: 0.7,
+                factor: dt_max,
                 ..params(Method::Fire, travel)
             };
             let report = Relaxer::new().relax(&mut x, &mut d, &r, &m, &contacts, &p);
