@@ -1126,31 +1126,9 @@ mod tests {
         assert!(rep.converged && rep.iterations > 0, "{rep:?}");
     }
 
-    /// `n` discs of radius 0.9-1.3 on a jittered lattice of spacing 1.6: heavy overlaps, whose
-    /// relaxation re-linearises several times.
-    fn crowd(n: usize) -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
-        let side = (n as f64).sqrt().ceil() as usize;
-        let mut state = 0x0123_4567_89ab_cdef_u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let x = (0..n)
-            .map(|k| {
-                let (i, j) = ((k % side) as f64, (k / side) as f64);
-                DVec2::new(1.6 * i + 0.3 * next(), 1.6 * j + 0.3 * next())
-            })
-            .collect();
-        let r: Vec<f64> = (0..n).map(|_| 0.9 + 0.4 * next()).collect();
-        let m = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
-        (x, r, m)
-    }
-
     #[test]
     fn the_dual_methods_and_multilevel_keep_to_their_sweep_budget() {
-        let (x0, r, m) = crowd(100);
+        let (x0, r, m) = super::parity::cluster(100);
         let list = ContactList::new(x0.len(), crate::geometry::grid_pairs(&x0, &r, 1.0));
         for method in [
             Method::Apgd,
@@ -1187,9 +1165,9 @@ mod tests {
 
     #[test]
     fn a_zero_warm_start_ignores_the_last_steps_separations() {
-        // A relaxer that has solved a crowd and then meets it again, one disc moved, with no
+        // A relaxer that has solved a cluster and then meets it again, one disc moved, with no
         // warm start does exactly what a new one does.
-        let (x0, r, m) = crowd(100);
+        let (x0, r, m) = super::parity::cluster(100);
         let list = ContactList::new(x0.len(), crate::geometry::grid_pairs(&x0, &r, 1.0));
         for method in [Method::Apgd, Method::Mprgp, Method::InteriorPoint] {
             let p = RelaxParams {
@@ -1473,7 +1451,7 @@ mod parity {
     use crate::math::DVec2;
 
     /// A deterministic jammed cluster: `n` discs on a jittered lattice closer than contact.
-    fn cluster(n: usize) -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+    pub(super) fn cluster(n: usize) -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
         let side = (n as f64).sqrt().ceil() as usize;
         let mut state = 0x9e37_79b9_7f4a_7c15_u64;
         let mut next = move || {
