@@ -190,6 +190,59 @@ mod tests {
     }
 
     #[test]
+    fn skips_strings_with_escapes_and_brackets_and_counts_characters() {
+        let text = r#"{"s": "a\"b, \\", "o": {"t": "}], {[", "u": [1, {"v": "]"}]}, "x": 2}"#;
+        assert_eq!(locate(text, "x"), Some((1, 68)));
+        assert_eq!(locate(text, "o.u[1].v"), Some((1, 55)));
+        assert_eq!(locate(text, "o.u[0]"), Some((1, 46)));
+        assert_eq!(locate(r#"{"é": "ü", "x": true}"#, "x"), Some((1, 17)));
+        assert_eq!(locate("\n  \t{ \"a\" :\n 1 }", "a"), Some((3, 2)));
+        // A key of the same name inside an earlier value is not the top-level one.
+        assert_eq!(locate(r#"{"g": {"x": 1}, "x": 2}"#, "x"), Some((1, 22)));
+        assert_eq!(locate(r#"{"g": [1, 2]}"#, "g.x"), None);
+        assert_eq!(locate(r#"{"g": {"x": 1}}"#, "g[0]"), None);
+    }
+
+    #[test]
+    fn text_that_ends_early_gives_no_place_and_no_panic() {
+        for text in [
+            "",
+            "   ",
+            "{",
+            r#"{"a"#,
+            r#"{"a\"#,
+            r#"{"a": 1"#,
+            r#"{"a": 1, "#,
+            r#"{"a": {"b": 1"#,
+            r#"{"a": "x"#,
+            r#"{"a": [1, "#,
+            r#"{"a" 1}"#,
+        ] {
+            assert_eq!(locate(text, "b"), None, "{text:?}");
+            assert_eq!(locate(text, "a[3]"), None, "{text:?}");
+        }
+    }
+
+    #[test]
+    fn the_closest_name_is_within_a_third_of_the_length() {
+        // Six characters allow two edits, three allow one.
+        assert_eq!(closest("abcdef", ["abXdeY"]), Some("abXdeY"));
+        assert_eq!(closest("abc", ["xbz"]), None);
+        assert_eq!(closest("ab", ["xb"]), Some("xb"));
+        // Never more than three, and the nearest (then the first in order) wins.
+        assert_eq!(closest("abcdefghijklmnop", ["abcdefghijklXYZW"]), None);
+        assert_eq!(
+            closest("abcdefghijkl", ["abcdefghiXYZ"]),
+            Some("abcdefghiXYZ")
+        );
+        assert_eq!(
+            closest("densty", ["destiny", "density", "dense"]),
+            Some("density")
+        );
+        assert_eq!(closest("cat", ["cut", "bat"]), Some("bat"));
+    }
+
+    #[test]
     fn suggests_the_closest_name() {
         let m = "unknown field `densty`, expected one of `name`, `dimension`, `density`";
         assert_eq!(suggestion(m).as_deref(), Some("did you mean `density`?"));
