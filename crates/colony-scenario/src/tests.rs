@@ -826,3 +826,94 @@ fn the_two_grain_case_takes_either_order_and_only_that_scene() {
     );
     assert!(still(&at_rest).is_some());
 }
+
+#[test]
+fn the_bounds_hold_away_from_the_origin_and_the_unit_radius() {
+    // A 2-D mass at radius 2: 2 · π · 2².
+    let mut s = full();
+    s.grains[0].radius = 2.0;
+    s.grains[0].mass = Some(8.0 * std::f64::consts::PI);
+    assert_eq!(s.validate(), Ok(()));
+    s.grains[0].mass = Some(4.0 * std::f64::consts::PI);
+    assert_eq!(s.validate().unwrap_err().0, "grains[0].mass");
+    // The growth law's 1e-12 is relative from radius 1 up.
+    let mut s = full();
+    s.grains[1].radius = 2.0;
+    *growth(&mut s) = GrowthSpec {
+        birth_time: 0.0,
+        mature_time: 1.0,
+        max_radius: 3.0,
+        initial_radius: Some(2.0),
+    };
+    s.grains[1].position = vec![5.0, 0.0];
+    assert_eq!(s.validate(), Ok(()));
+    s.grains[1].radius = 2.0 + 1.5e-12;
+    assert_eq!(s.validate(), Ok(()));
+    s.grains[1].radius = 2.0 + 6e-12;
+    assert_eq!(s.validate().unwrap_err().0, "grains[1].radius");
+    // The step count is the span's, not the end time's.
+    let mut s = full();
+    s.time = TimeSpec {
+        dt: 1.0,
+        t_start: 5e8,
+        t_end: 5e8 + MAX_STEPS as f64,
+    };
+    s.budding = None;
+    s.grains[1].growth = None;
+    assert_eq!(s.validate(), Ok(()));
+    // A mother id may be as large as any id.
+    let mut s = full();
+    s.grains[1].parent = Some(MAX_GRAIN_ID);
+    assert_eq!(s.validate(), Ok(()));
+}
+
+#[test]
+fn the_colony_bound_counts_doublings_from_the_start() {
+    // Two founders and a period of 0.5 from t = 1: 2 · 2^(ceil(span / 0.5) + 1) grains at most,
+    // 2^26 ≈ 6.7e7 for a span of 12 and 2^27 ≈ 1.3e8, past 1e8, for a span of 12.25.
+    let mut s = full();
+    s.time = TimeSpec {
+        dt: 0.25,
+        t_start: 1.0,
+        t_end: 13.0,
+    };
+    s.grains[1].growth = None;
+    let b = budding(&mut s);
+    b.period = 0.5;
+    b.max_grains = None;
+    assert_eq!(s.validate(), Ok(()));
+    s.time.t_end = 13.25;
+    let (path, message) = s.validate().unwrap_err();
+    assert_eq!(path, "budding.max_grains");
+    assert!(message.contains("1.34217728e8"), "{message}");
+}
+
+#[test]
+fn the_two_grain_case_measures_touching_by_both_radii_and_the_distance() {
+    // A bud of radius 0.05 touches at 0.15, not at 0.05.
+    let with_bud = |x: &str| {
+        PAPER
+            .replace("\"radius\": 0.0,", "\"radius\": 0.05,")
+            .replace("[1.1, 0.0]", &format!("[{x}, 0.0]"))
+            .replace(
+                "\"max_radius\": 0.1",
+                "\"max_radius\": 0.1, \"initial_radius\": 0.05",
+            )
+    };
+    let case = |text: &str| {
+        Scenario::from_json(text, "s.json")
+            .unwrap()
+            .two_grain_case()
+    };
+    assert!(case(&with_bud("1.15")).is_some());
+    assert!(case(&with_bud("1.05")).is_none());
+    // Round-off is relative to the distance once it passes 1: 5e-12 at 10 touches.
+    let large = |x: &str| {
+        PAPER
+            .replace("\"radius\": 0.1 }", "\"radius\": 10.0 }")
+            .replace("[1.0, 0.0]", "[0.0, 0.0]")
+            .replace("[1.1, 0.0]", &format!("[{x}, 0.0]"))
+    };
+    assert!(case(&large("10.000000000005")).is_some());
+    assert!(case(&large("10.00000000005")).is_none());
+}
