@@ -279,7 +279,17 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         good["warm_start"][0].as_array().unwrap().len() > 1,
         "pgs keeps separations"
     );
-    let corruptions: [(&str, fn(&mut Value, usize)); 7] = [
+    let corruptions: [(&str, fn(&mut Value, usize)); 9] = [
+        // Until session 19 these two resumed and ran to the end, writing outputs.
+        (
+            "scenario.time.dt: the time step must be positive",
+            |v, _| {
+                v["scenario"]["time"]["dt"] = serde_json::json!(-0.015625);
+            },
+        ),
+        ("grains[0].radius is -0.5, not a finite radius", |v, _| {
+            v["grains"][0]["radius"] = serde_json::json!(-0.5);
+        }),
         // Found by `tests/fuzz.rs`: it panicked in the first step's statistics.
         ("contact_build missing", |v, _| {
             v["contact_build"] = Value::Null;

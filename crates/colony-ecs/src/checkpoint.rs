@@ -112,6 +112,112 @@ fn vec_of<V: Vector>(v: &[f64], what: &str) -> Result<V, SetupError> {
         .ok_or_else(|| SetupError(format!("checkpoint: {what} has {} components", v.len())))
 }
 
+fn refuse(message: String) -> Result<(), SetupError> {
+    Err(SetupError(format!("checkpoint: {message}")))
+}
+
+/// The checks a checkpoint's scenario, clock and grains must pass before anything is built
+/// from them. A checkpoint written by a run passes them all; one edited by hand (or damaged)
+/// might not, and would otherwise run on (a negative time step, a grain of negative radius or
+/// of a mass its radius does not give) and write outputs as if nothing were wrong.
+fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
+    if let Err((path, message)) = cp.scenario.validate() {
+        return refuse(format!("scenario.{path}: {message}"));
+    }
+    let t = &cp.scenario.time;
+    let time = TimeParams {
+        dt: t.dt,
+        t_start: t.t_start,
+        t_end: t.t_end,
+        steps: cp.scenario.steps(),
+    };
+    if cp.step > time.steps {
+        return refuse(format!(
+            "step {} is past the scenario's last step, {}",
+            cp.step, time.steps
+        ));
+    }
+    // The clock is a function of the step (`TimeParams::time_at`), so a run's checkpoint holds
+    // exactly these values.
+    let (now, before) = (
+        time.time_at(cp.step),
+        time.time_at(cp.step.saturating_sub(1)),
+    );
+    if cp.time.to_bits() != now.to_bits() || cp.previous.to_bits() != before.to_bits() {
+        return refuse(format!(
+            "time {} and previous {} are not those of step {}, {now} and {before}",
+            cp.time, cp.previous, cp.step
+        ));
+    }
+    let density = cp.scenario.density;
+    let mut ids = std::collections::HashMap::with_capacity(cp.grains.len());
+    for (k, g) in cp.grains.iter().enumerate() {
+        let at = format!("grains[{k}]");
+        if let Some(first) = ids.insert(g.id, k) {
+            return refuse(format!("{at}.id {} is taken by grains[{first}] too", g.id));
+        }
+        if !(g.radius.is_finite() && g.radius >= 0.0) {
+            return refuse(format!(
+                "{at}.radius is {}, not a finite radius ≥ 0",
+                g.radius
+            ));
+        }
+        let expected = colony_kernel::ball_mass::<V>(g.radius, density);
+        if !(g.mass.is_finite() && (g.mass - expected).abs() <= 1e-9 * expected) {
+            return refuse(format!(
+                "{at}.mass is {}, not density × volume(radius) = {expected}",
+                g.mass
+            ));
+        }
+        if !(g.relaxation_mass.is_finite() && g.relaxation_mass >= 0.0) {
+            return refuse(format!(
+                "{at}.relaxation_mass is {}, not a finite mass ≥ 0",
+                g.relaxation_mass
+            ));
+        }
+        if let Some(law @ [_, duration, initial, last]) = g.growth {
+            let law_ok = law.iter().all(|x| x.is_finite())
+                && duration >= 0.0
+                && 0.0 <= initial
+                && initial <= last;
+            if !law_ok {
+                return refuse(format!(
+                    "{at}.growth {law:?} is not [birth time, duration ≥ 0, initial radius ≥ 0, \
+                     final radius ≥ initial]"
+                ));
+            }
+        }
+        if let Some(b) = &g.budding
+            && !b.next_time.is_finite()
+        {
+            return refuse(format!("{at}.budding.next_time is {}", b.next_time));
+        }
+        let vectors = [
+            ("position", Some(&g.position)),
+            ("velocity", Some(&g.velocity)),
+            ("induced_velocity", Some(&g.induced_velocity)),
+            ("force", g.force.as_ref()),
+        ];
+        for (name, v) in vectors {
+            if let Some(v) = v
+                && !v.iter().all(|x| x.is_finite())
+            {
+                return refuse(format!("{at}.{name} {v:?} is not finite"));
+            }
+        }
+        if g.birth_time.is_some_and(|t| !t.is_finite()) {
+            return refuse(format!("{at}.birth_time is not finite"));
+        }
+    }
+    if let Some(k) = cp.warm_start.1.iter().position(|m| !m.is_finite()) {
+        return refuse(format!(
+            "warm_start separation {k} is {}, not finite",
+            cp.warm_start.1[k]
+        ));
+    }
+    Ok(())
+}
+
 impl<V: Vector> Simulation<V> {
     /// The checkpoint of the current state (between steps). `series_rows` is what the caller has
     /// written to `series.csv` so far.
@@ -186,6 +292,7 @@ impl<V: Vector> Simulation<V> {
                 cp.format
             )));
         }
+        check_records::<V>(cp)?;
         // Ids a run can write (a scenario's, at most `MAX_GRAIN_ID`, then at most `MAX_GRAINS`
         // buds'), and the next bud's above them all.
         let limit = colony_scenario::MAX_GRAIN_ID + colony_scenario::MAX_GRAINS;
@@ -355,5 +462,173 @@ impl<V: Vector> Simulation<V> {
         world.resource_mut::<Contacts>().0 = contacts;
         sim.refresh_stats();
         Ok(sim)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use colony_kernel::DVec2;
+
+    /// The small budding colony (on the grid, relaxed by `pgs`) after 80 steps, 4 grains.
+    fn colony() -> (Simulation<DVec2>, Scenario) {
+        let text = include_str!("../../../scenarios/colony_small_2d.json");
+        let scenario = Scenario::from_json(text, "colony_small_2d.json").unwrap();
+        let mut sim = Simulation::<DVec2>::new(&scenario).unwrap();
+        for _ in 0..80 {
+            sim.step().unwrap();
+        }
+        (sim, scenario)
+    }
+
+    fn refusal(cp: &Checkpoint) -> String {
+        match Simulation::<DVec2>::resume(cp) {
+            Ok(_) => String::from("resumed"),
+            Err(e) => e.0,
+        }
+    }
+
+    #[test]
+    fn a_resumed_run_takes_the_same_steps_as_the_original() {
+        let (mut sim, scenario) = colony();
+        let cp = sim.checkpoint(&scenario, 80);
+        assert!(cp.grains.len() >= 4 && cp.warm_start.0.len() >= 3, "{cp:?}");
+        let mut resumed = Simulation::<DVec2>::resume(&cp).unwrap();
+        assert_eq!(resumed.checkpoint(&scenario, 80), cp);
+        for _ in 0..40 {
+            sim.step().unwrap();
+            resumed.step().unwrap();
+        }
+        assert_eq!(
+            resumed.checkpoint(&scenario, 0),
+            sim.checkpoint(&scenario, 0)
+        );
+    }
+
+    #[test]
+    fn an_inconsistent_record_is_refused_naming_its_field() {
+        let (sim, scenario) = colony();
+        let good = sim.checkpoint(&scenario, 80);
+        assert_eq!(refusal(&good), "resumed");
+        type Edit = fn(&mut Checkpoint);
+        let cases: &[(Edit, &str)] = &[
+            (
+                |c| c.format = "colony-checkpoint-0".into(),
+                "format `colony-checkpoint-0`",
+            ),
+            (
+                |c| c.scenario.time.dt = -1.0,
+                "scenario.time.dt: the time step must be positive",
+            ),
+            (|c| c.scenario.density = 0.0, "scenario.density:"),
+            (
+                |c| c.step = 1000,
+                "step 1000 is past the scenario's last step, 352",
+            ),
+            (
+                |c| c.time += 1e-9,
+                "are not those of step 80, 1.25 and 1.234375",
+            ),
+            (|c| c.previous = c.time, "are not those of step 80"),
+            (
+                |c| c.next_id = c.grains.len() as u64 - 1,
+                "is not below the next id",
+            ),
+            (
+                |c| c.grains[2].id = c.grains[1].id,
+                "grains[2].id 1 is taken by grains[1] too",
+            ),
+            (
+                |c| c.grains[1].radius = -0.1,
+                "grains[1].radius is -0.1, not a finite radius",
+            ),
+            (|c| c.grains[1].radius = f64::NAN, "grains[1].radius is NaN"),
+            (
+                |c| c.grains[0].mass *= 1.0 + 1e-6,
+                "grains[0].mass is 0.78539",
+            ),
+            (
+                |c| c.grains[3].mass = f64::INFINITY,
+                "grains[3].mass is inf",
+            ),
+            (
+                |c| c.grains[2].relaxation_mass = -1.0,
+                "grains[2].relaxation_mass is -1",
+            ),
+            (
+                |c| c.grains[1].growth.as_mut().unwrap()[1] = -1.0,
+                "grains[1].growth [",
+            ),
+            (
+                |c| c.grains[1].growth.as_mut().unwrap()[2] = -1.0,
+                "grains[1].growth [",
+            ),
+            (
+                |c| c.grains[1].growth.as_mut().unwrap()[2] = 0.6,
+                "grains[1].growth [",
+            ),
+            (
+                |c| c.grains[1].growth.as_mut().unwrap()[0] = f64::NAN,
+                "grains[1].growth [NaN",
+            ),
+            (
+                |c| c.grains[0].budding.as_mut().unwrap().next_time = f64::NAN,
+                "next_time is NaN",
+            ),
+            (
+                |c| c.grains[3].position[0] = f64::NAN,
+                "grains[3].position [NaN",
+            ),
+            (
+                |c| c.grains[3].velocity[1] = f64::INFINITY,
+                "grains[3].velocity",
+            ),
+            (
+                |c| c.grains[3].induced_velocity[0] = f64::NAN,
+                "grains[3].induced_velocity",
+            ),
+            (
+                |c| c.grains[2].birth_time = Some(f64::NAN),
+                "grains[2].birth_time is not finite",
+            ),
+            (
+                |c| c.grains[0].position.push(0.0),
+                "a position has 3 components",
+            ),
+            (
+                |c| c.grains[0].velocity = vec![1.0, 0.0],
+                "never integrates one",
+            ),
+            (
+                |c| c.warm_start.1[1] = f64::NAN,
+                "warm_start separation 1 is NaN",
+            ),
+            (
+                |c| c.warm_start.1.pop().map_or((), drop),
+                "warm_start holds",
+            ),
+            (|c| c.warm_start.0[0] = [1, 1], "warm_start pair [1, 1]"),
+            (|c| c.warm_start.0.swap(0, 1), "not sorted without repeats"),
+            (|c| c.contact_build = None, "contact_build missing"),
+            (
+                |c| c.contact_build.as_mut().unwrap().radii[0] = f64::NAN,
+                "radii[0] is NaN",
+            ),
+            (
+                |c| c.contact_build.as_mut().unwrap().order[0] = 99,
+                "not a permutation",
+            ),
+        ];
+        for (k, (edit, fragment)) in cases.iter().enumerate() {
+            let mut cp = good.clone();
+            edit(&mut cp);
+            let message = refusal(&cp);
+            assert!(message.contains(fragment), "case {k}: {message}");
+            assert!(message.starts_with("checkpoint: "), "case {k}: {message}");
+        }
+        // A list built in table order has no order.
+        let mut cp = good;
+        cp.contact_build.as_mut().unwrap().order.clear();
+        assert_eq!(refusal(&cp), "resumed");
     }
 }
