@@ -187,10 +187,22 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
                 ));
             }
         }
-        if let Some(b) = &g.budding
-            && !b.next_time.is_finite()
-        {
-            return refuse(format!("{at}.budding.next_time is {}", b.next_time));
+        if let Some(b) = &g.budding {
+            if !b.next_time.is_finite() {
+                return refuse(format!("{at}.budding.next_time is {}", b.next_time));
+            }
+            for (name, v) in [("last_site", &b.last_site), ("axis", &b.axis)] {
+                let length = v
+                    .as_ref()
+                    .map(|v| v.iter().map(|x| x * x).sum::<f64>().sqrt());
+                // NaN lengths fail too.
+                let unit = |l: f64| (l - 1.0).abs() <= colony_scenario::UNIT_TOLERANCE;
+                if let Some(length) = length.filter(|&l| !unit(l)) {
+                    return refuse(format!(
+                        "{at}.budding.{name} has length {length}, not a unit vector"
+                    ));
+                }
+            }
         }
         let vectors = [
             ("position", Some(&g.position)),
@@ -481,6 +493,15 @@ mod tests {
         (sim, scenario)
     }
 
+    /// The budding record of the first grain that holds a bud site and an axis.
+    fn bud(c: &mut Checkpoint) -> &mut BuddingRecord {
+        c.grains
+            .iter_mut()
+            .filter_map(|g| g.budding.as_mut())
+            .find(|b| b.last_site.is_some() && b.axis.is_some())
+            .expect("a grain that has budded and has an axis")
+    }
+
     fn refusal(cp: &Checkpoint) -> String {
         match Simulation::<DVec2>::resume(cp) {
             Ok(_) => String::from("resumed"),
@@ -578,6 +599,18 @@ mod tests {
             (
                 |c| c.grains[3].position[0] = f64::NAN,
                 "grains[3].position [NaN",
+            ),
+            (
+                |c| bud(c).last_site = Some(vec![0.0, 0.0]),
+                "budding.last_site has length 0",
+            ),
+            (
+                |c| bud(c).axis = Some(vec![3.0, 4.0]),
+                "budding.axis has length 5",
+            ),
+            (
+                |c| bud(c).last_site = Some(vec![f64::NAN, 0.0]),
+                "budding.last_site has length NaN",
             ),
             (
                 |c| c.grains[3].velocity[1] = f64::INFINITY,

@@ -30,7 +30,7 @@ pub mod locate;
 mod reference;
 mod validate;
 
-pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS};
+pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS, UNIT_TOLERANCE};
 
 pub use reference::TwoGrainCase;
 
@@ -135,10 +135,11 @@ pub struct BudStateSpec {
     /// Buds produced so far; default 0.
     #[serde(default)]
     pub buds: u32,
-    /// Unit direction of the last bud; default none.
+    /// Unit direction of the last bud (length 1 to within 1e-9); default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_site: Option<Vec<f64>>,
-    /// The grain's own axis (a bud's direction from its mother at birth); default none.
+    /// The grain's own axis (a bud's direction from its mother at birth), a unit vector;
+    /// default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<Vec<f64>>,
 }

@@ -917,3 +917,42 @@ fn the_two_grain_case_measures_touching_by_both_radii_and_the_distance() {
     assert!(case(&large("10.000000000005")).is_some());
     assert!(case(&large("10.00000000005")).is_none());
 }
+
+#[test]
+fn bud_sites_and_axes_must_be_directions() {
+    // Until session 19 a zero site stacked an axial colony's buds along one line through the
+    // founder, and a long one threw them 1e300 away, both with exit code 0.
+    for (edit, path, length) in [
+        (
+            (|s| bud_state(s).last_site = Some(vec![0.0, 0.0])) as Edit,
+            "grains[0].bud_state.last_site",
+            "length 0",
+        ),
+        (
+            |s| bud_state(s).axis = Some(vec![3.0, 4.0]),
+            "grains[0].bud_state.axis",
+            "length 5",
+        ),
+        (
+            |s| bud_state(s).axis = Some(vec![1e300, 1e300]),
+            "grains[0].bud_state.axis",
+            "length inf",
+        ),
+    ] {
+        let mut s = full();
+        edit(&mut s);
+        let (at, message) = s.validate().unwrap_err();
+        assert_eq!(at, path);
+        assert!(
+            message.contains("expected a unit vector") && message.contains(length),
+            "{message}"
+        );
+    }
+    // A unit vector read back from decimals is one to within a few ulps.
+    let mut s = full();
+    bud_state(&mut s).axis = Some(vec![0.6, 0.8]);
+    bud_state(&mut s).last_site = Some(vec![(0.5f64).sqrt(), -(0.5f64).sqrt()]);
+    assert_eq!(s.validate(), Ok(()));
+    bud_state(&mut s).axis = Some(vec![0.6, 0.8 + 1e-8]);
+    assert_eq!(s.validate().unwrap_err().0, "grains[0].bud_state.axis");
+}

@@ -43,6 +43,25 @@ fn vector(path: &str, v: &[f64], dimension: u32) -> Check {
     Ok(())
 }
 
+/// How far from 1 the length of a direction read back from `final.json` may be: a unit
+/// vector written and read as shortest round-trip decimals keeps its length to a few ulps.
+pub const UNIT_TOLERANCE: f64 = 1e-9;
+
+/// A direction (a bud site, a grain's axis) must be a unit vector: the budding kernels place
+/// buds along it as given, so a zero one stacks buds on the mother's centre and a long one
+/// throws them away.
+fn unit(path: &str, v: &[f64]) -> Check {
+    let length = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (length - 1.0).abs() <= UNIT_TOLERANCE {
+        Ok(())
+    } else {
+        fail(
+            path,
+            format!("expected a unit vector (a direction), found one of length {length}"),
+        )
+    }
+}
+
 fn ball_volume(dimension: u32, r: f64) -> f64 {
     if dimension == 2 {
         std::f64::consts::PI * r * r
@@ -330,7 +349,9 @@ impl Scenario {
             if let Some(state) = &g.bud_state {
                 for (name, v) in [("last_site", &state.last_site), ("axis", &state.axis)] {
                     if let Some(v) = v {
-                        vector(&format!("grains[{k}].bud_state.{name}"), v, self.dimension)?;
+                        let at = format!("grains[{k}].bud_state.{name}");
+                        vector(&at, v, self.dimension)?;
+                        unit(&at, v)?;
                     }
                 }
             }
