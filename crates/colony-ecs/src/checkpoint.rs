@@ -192,12 +192,7 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
                 return refuse(format!("{at}.budding.next_time is {}", b.next_time));
             }
             for (name, v) in [("last_site", &b.last_site), ("axis", &b.axis)] {
-                let length = v
-                    .as_ref()
-                    .map(|v| v.iter().map(|x| x * x).sum::<f64>().sqrt());
-                // NaN lengths fail too.
-                let unit = |l: f64| (l - 1.0).abs() <= colony_scenario::UNIT_TOLERANCE;
-                if let Some(length) = length.filter(|&l| !unit(l)) {
+                if let Some(length) = v.as_deref().and_then(colony_scenario::off_unit_length) {
                     return refuse(format!(
                         "{at}.budding.{name} has length {length}, not a unit vector"
                     ));

@@ -47,18 +47,29 @@ fn vector(path: &str, v: &[f64], dimension: u32) -> Check {
 /// vector written and read as shortest round-trip decimals keeps its length to a few ulps.
 pub const UNIT_TOLERANCE: f64 = 1e-9;
 
+/// The length of `v` if it is not a unit vector to within [`UNIT_TOLERANCE`] (a NaN length
+/// included), `None` if it is one. A scenario's and a checkpoint's directions are checked by it.
+#[must_use]
+pub fn off_unit_length(v: &[f64]) -> Option<f64> {
+    let length = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    // A NaN length fails the comparison, so it is off too.
+    if (length - 1.0).abs() <= UNIT_TOLERANCE {
+        None
+    } else {
+        Some(length)
+    }
+}
+
 /// A direction (a bud site, a grain's axis) must be a unit vector: the budding kernels place
 /// buds along it as given, so a zero one stacks buds on the mother's centre and a long one
 /// throws them away.
 fn unit(path: &str, v: &[f64]) -> Check {
-    let length = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if (length - 1.0).abs() <= UNIT_TOLERANCE {
-        Ok(())
-    } else {
-        fail(
+    match off_unit_length(v) {
+        None => Ok(()),
+        Some(length) => fail(
             path,
             format!("expected a unit vector (a direction), found one of length {length}"),
-        )
+        ),
     }
 }
 
