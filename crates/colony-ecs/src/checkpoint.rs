@@ -460,7 +460,14 @@ impl<V: Vector> Simulation<V> {
                         .to_string(),
                 ));
             }
-            _ => {
+            Some(_) => {
+                return Err(SetupError(
+                    "checkpoint: contact_build given, but the scene compares all pairs and \
+                     builds no grid"
+                        .to_string(),
+                ));
+            }
+            None => {
                 // All pairs, in table order: no order left from the set-up's own grains.
                 world.resource_mut::<KernelOrder>().0.clear();
                 ContactList::all_pairs(n)
@@ -643,7 +650,16 @@ mod tests {
                 "radii[0] is NaN",
             ),
             (
+                |c| c.contact_build.as_mut().unwrap().radii[0] = -0.5,
+                "radii[0] is -0.5",
+            ),
+            (
                 |c| c.contact_build.as_mut().unwrap().order[0] = 99,
+                "not a permutation",
+            ),
+            // One past the last grain: the first index out of range.
+            (
+                |c| c.contact_build.as_mut().unwrap().order[0] = c.grains.len() as u32,
                 "not a permutation",
             ),
         ];
@@ -658,5 +674,86 @@ mod tests {
         let mut cp = good;
         cp.contact_build.as_mut().unwrap().order.clear();
         assert_eq!(refusal(&cp), "resumed");
+    }
+
+    /// The accepted side of the bounds above: each edit is at (or just inside) its bound, and a
+    /// step past it is refused.
+    #[test]
+    fn a_record_at_the_edge_of_its_bounds_resumes() {
+        let (sim, scenario) = colony();
+        let good = sim.checkpoint(&scenario, 80);
+        let limit = colony_scenario::MAX_GRAIN_ID + colony_scenario::MAX_GRAINS;
+        type Edit = fn(&mut Checkpoint);
+        let accepted: &[Edit] = &[
+            // The checkpoint a finished run writes: the clock at the last step.
+            |c| {
+                let t = &c.scenario.time;
+                let time = TimeParams {
+                    dt: t.dt,
+                    t_start: t.t_start,
+                    t_end: t.t_end,
+                    steps: c.scenario.steps(),
+                };
+                c.step = time.steps;
+                c.time = time.time_at(time.steps);
+                c.previous = time.time_at(time.steps - 1);
+            },
+            // A heavier grain whose mass is off by the round-off of a decimal round trip: the
+            // tolerance is relative to the mass, 1e-9 of it.
+            |c| {
+                c.grains[0].radius = 1.0;
+                c.grains[0].mass = std::f64::consts::PI * (1.0 + 5e-10);
+            },
+            |c| c.next_id = colony_scenario::MAX_GRAIN_ID + colony_scenario::MAX_GRAINS,
+        ];
+        for (k, edit) in accepted.iter().enumerate() {
+            let mut cp = good.clone();
+            edit(&mut cp);
+            assert_eq!(refusal(&cp), "resumed", "case {k}");
+        }
+        let refused: &[(Edit, &str)] = &[
+            (
+                |c| c.next_id += 1,
+                "is above the largest id a run can write",
+            ),
+            (
+                |c| c.grains[0].parent = Some(c.next_id + 1),
+                "or its mother's",
+            ),
+        ];
+        for (k, (edit, fragment)) in refused.iter().enumerate() {
+            let mut cp = good.clone();
+            cp.next_id = limit;
+            // A mother's id is bounded as every id is (a scenario may name one not among its
+            // grains), so it may be the largest.
+            cp.grains[0].parent = Some(limit);
+            assert_eq!(refusal(&cp), "resumed", "case {k}");
+            edit(&mut cp);
+            let message = refusal(&cp);
+            assert!(message.contains(fragment), "case {k}: {message}");
+        }
+    }
+
+    /// A scene of two grains compares all pairs, so its checkpoint holds no grid's build record,
+    /// and one that holds one is refused rather than half-used.
+    #[test]
+    fn an_all_pairs_scene_refuses_a_build_record() {
+        let text = include_str!("../../../scenarios/paper_two_grains.json");
+        let scenario = Scenario::from_json(text, "paper_two_grains.json").unwrap();
+        let mut sim = Simulation::<DVec2>::new(&scenario).unwrap();
+        for _ in 0..10 {
+            sim.step().unwrap();
+        }
+        let mut cp = sim.checkpoint(&scenario, 10);
+        assert_eq!(cp.contact_build, None);
+        assert_eq!(refusal(&cp), "resumed");
+        cp.contact_build = Some(BuildRecord {
+            positions: cp.grains.iter().map(|g| g.position.clone()).collect(),
+            radii: cp.grains.iter().map(|g| g.radius).collect(),
+            rebuilds: 0,
+            order: Vec::new(),
+        });
+        let message = refusal(&cp);
+        assert!(message.contains("compares all pairs"), "{message}");
     }
 }
