@@ -795,4 +795,208 @@ mod tests {
         }
         assert_eq!(pulls_seen, 0, "answers holding a pull");
     }
+
+    /// Nine discs of unequal radii and masses (1 to 9 times the lightest's scale) on a jittered
+    /// 3 × 3 block, neighbours overlapping, every pair a candidate.
+    fn patch() -> (Vec<DVec2>, Vec<f64>, Vec<f64>, ContactList) {
+        let mut x = Vec::new();
+        let mut r = Vec::new();
+        for k in 0..9 {
+            let (i, j) = ((k % 3) as f64, (k / 3) as f64);
+            let jitter = 0.1 * ((k * 7 % 5) as f64 - 2.0);
+            x.push(DVec2::new(1.7 * i + jitter, 1.7 * j - 0.5 * jitter));
+            r.push(0.8 + 0.05 * (k % 4) as f64);
+        }
+        let m = (0..9).map(|k| r[k] * r[k] * (1.0 + k as f64)).collect();
+        (x, r, m, ContactList::all_pairs(9))
+    }
+
+    /// Deterministic values of both signs.
+    fn values(n: usize, seed: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| (((k + seed) * 37 % 23) as f64 - 11.0) / 7.0)
+            .collect()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
+    }
+
+    #[test]
+    fn the_linear_gaps_are_the_gaps_moved_by_g() {
+        let (x, r, m, contacts) = patch();
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let np = lin.len();
+        assert_eq!(np, 36);
+        assert_eq!(lin.pairs(), &contacts.pairs[..]);
+        for (p, &[i, j]) in contacts.pairs.iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let (n, d) = normal_and_distance(x[i], x[j]);
+            assert_eq!(lin.normal(p), n);
+            assert_eq!(lin.gap(p), d - r[i] - r[j]);
+        }
+        let (y, applied) = (values(np, 1), values(np, 5));
+        let mut gaps = vec![0.0; np];
+        lin.gaps_at(&y, &applied, &mut gaps);
+        let delta: Vec<f64> = y.iter().zip(&applied).map(|(y, a)| y - a).collect();
+        let mut change = Vec::new();
+        let dx = lin.apply(&delta, &mut change);
+        assert_eq!(dx, lin.moves(&delta));
+        for p in 0..np {
+            assert!(close(gaps[p], lin.gap(p) + change[p]), "pair {p}");
+        }
+        // Each pair's push conserves momentum, and moves its own gap by exactly its separation
+        // (the mass shares sum to one): `G` has a unit diagonal.
+        let momentum: DVec2 = dx.iter().zip(&m).map(|(v, m)| *v * *m).sum();
+        assert!(momentum.length() <= 1e-12, "{momentum}");
+        for p in 0..np {
+            let mut unit = vec![0.0; np];
+            unit[p] = 1.0;
+            lin.apply(&unit, &mut change);
+            assert!(close(change[p], 1.0), "pair {p}: {}", change[p]);
+            let [i, j] = contacts.pairs[p];
+            let (si, sj) = shares(m[i as usize], m[j as usize]);
+            let moved = lin.moves(&unit);
+            assert!((moved[i as usize] - lin.normal(p) * si).length() <= 1e-15);
+            assert!((moved[j as usize] + lin.normal(p) * sj).length() <= 1e-15);
+        }
+    }
+
+    #[test]
+    fn the_eigenvalue_estimate_bounds_g_from_above() {
+        let (x, r, m, contacts) = patch();
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        // `G` is similar to the symmetric `diag(√ρ) G diag(1/√ρ)`: its Rayleigh quotients in
+        // that metric, over many power iterations, converge to its largest eigenvalue.
+        let rho: Vec<f64> = contacts
+            .pairs
+            .iter()
+            .map(|&[i, j]| {
+                let (mi, mj) = (m[i as usize], m[j as usize]);
+                mi * mj / (mi + mj)
+            })
+            .collect();
+        let mut v = values(lin.len(), 3);
+        let mut w = Vec::new();
+        let mut largest = 0.0;
+        for _ in 0..2000 {
+            lin.apply(&v, &mut w);
+            let weighted = |a: &[f64], b: &[f64]| -> f64 {
+                a.iter().zip(b).zip(&rho).map(|((a, b), r)| a * b * r).sum()
+            };
+            largest = weighted(&v, &w) / weighted(&v, &v);
+            let norm = weighted(&w, &w).sqrt();
+            v.iter_mut().zip(&w).for_each(|(a, b)| *a = b / norm);
+        }
+        let estimate = lin.largest_eigenvalue();
+        assert!(largest > 1.5, "{largest}");
+        assert!(
+            largest <= estimate && estimate <= 1.1 * largest * 1.01,
+            "estimate {estimate}, eigenvalue {largest}"
+        );
+    }
+
+    #[test]
+    fn sums_and_maxima_are_the_same_serial_or_split() {
+        // Below and above the length from which they run in chunks on the pool.
+        for n in [10, 3 * MIN_PARALLEL_LEN + 5] {
+            let (a, b) = (values(n, 2), values(n, 9));
+            let naive: f64 = a.iter().zip(&b).map(|(a, b)| a * b).sum();
+            assert!(close(dot(&a, &b), naive), "{n}: {} {naive}", dot(&a, &b));
+            // Held: the largest gap of a pair with a positive separation.
+            let held = a
+                .iter()
+                .zip(&b)
+                .filter(|(m, _)| **m > 0.0)
+                .map(|(_, g)| *g)
+                .fold(0.0, f64::max);
+            let worst = b.iter().map(|g| -g).fold(0.0, f64::max);
+            assert_eq!(test(&a, &b), (worst, held), "{n}");
+            assert!(worst > 1.0 && held > 1.0);
+            // Nothing overlapping and nothing held: both zero.
+            let free: Vec<f64> = b.iter().map(|g| g.abs()).collect();
+            assert_eq!(test(&vec![0.0; n], &free), (0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn cholesky_solves_a_positive_definite_system_and_refuses_others() {
+        // A = B Bᵀ + I for a fixed B, its lower triangle row-major.
+        let k = 4;
+        let b = values(k * k, 4);
+        let mut a = vec![0.0; k * k];
+        for r in 0..k {
+            for c in 0..=r {
+                let v: f64 = (0..k).map(|t| b[r * k + t] * b[c * k + t]).sum();
+                a[r * k + c] = v + if r == c { 1.0 } else { 0.0 };
+            }
+        }
+        let full = |r: usize, c: usize| if c <= r { a[r * k + c] } else { a[c * k + r] };
+        let want = [1.0, -2.0, 0.5, 3.0];
+        let mut x: Vec<f64> = (0..k)
+            .map(|r| (0..k).map(|c| full(r, c) * want[c]).sum())
+            .collect();
+        let mut f = a.clone();
+        assert!(cholesky(&mut f, k));
+        cholesky_solve(&f, k, &mut x);
+        for (x, w) in x.iter().zip(want) {
+            assert!((x - w).abs() <= 1e-12, "{x} against {w}");
+        }
+        for bad in [
+            vec![1.0, 0.0, 2.0, 1.0],
+            vec![0.0, 0.0, 0.0, 1.0],
+            vec![f64::NAN, 0.0, 0.0, 1.0],
+            vec![1.0, 0.0, 1.0, 1.0],
+        ] {
+            let mut f = bad.clone();
+            assert!(!cholesky(&mut f, 2), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn blocks_group_the_pairs_by_their_lighter_grain() {
+        let pairs = [[0, 1], [0, 2], [1, 2], [2, 3], [1, 4]];
+        // Pair [2, 3] is a tie (its first grain owns it); [1, 4] is owned by 1.
+        let blocks = Blocks::new(&pairs, &[1.0, 2.0, 0.5, 0.5, 3.0]);
+        assert_eq!(blocks.owner, [0, 1, 2]);
+        assert_eq!(blocks.start, [0, 1, 2, 5]);
+        assert_eq!(blocks.order, [0, 4, 1, 2, 3]);
+    }
+
+    #[test]
+    fn the_preconditioner_solves_each_block_on_its_free_pairs() {
+        let (x, r, m, contacts) = patch();
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let np = lin.len();
+        let blocks = Blocks::new(&contacts.pairs, &m);
+        let factors = Factors::new(&lin, &m, &blocks);
+        assert!(blocks.owner.len() >= 4 && !factors.diagonal.iter().any(|&d| d));
+        let w: Vec<f64> = contacts
+            .pairs
+            .iter()
+            .map(|&[i, j]| 1.0 / m[i as usize] + 1.0 / m[j as usize])
+            .collect();
+        let free: Vec<bool> = (0..np).map(|p| p % 3 != 1).collect();
+        let phi = values(np, 7);
+        let mut z = Vec::new();
+        precondition(&lin, &m, &blocks, &factors, &free, &phi, &mut z);
+        let mut k_z = Vec::new();
+        for b in 0..blocks.owner.len() {
+            let members = &blocks.order[blocks.start[b] as usize..blocks.start[b + 1] as usize];
+            // `K v = G (w ∘ v)`, with `v` the block's part of `z`.
+            let mut v = vec![0.0; np];
+            for &p in members {
+                v[p as usize] = z[p as usize] * w[p as usize];
+            }
+            lin.apply(&v, &mut k_z);
+            for &p in members {
+                let p = p as usize;
+                if free[p] {
+                    assert!(close(k_z[p], phi[p]), "block {b}, pair {p}");
+                } else {
+                    assert_eq!(z[p], 0.0, "pair {p} is bound");
+                }
+            }
+        }
+    }
 }
