@@ -920,6 +920,35 @@ mod tests {
     }
 
     #[test]
+    fn chunks_tile_the_range_in_order() {
+        // One chunk, serial; one chunk, on the pool; three, on the pool. (`CHUNK` is above
+        // `MIN_PARALLEL_LEN`, so the serial path only ever has one.)
+        const { assert!(CHUNK > MIN_PARALLEL_LEN) };
+        for n in [10, MIN_PARALLEL_LEN + 1, 2 * CHUNK + 5] {
+            let ranges = fused_chunks(n, |r| r);
+            assert_eq!(ranges.len(), n.div_ceil(CHUNK), "{n}");
+            let mut next = 0;
+            for r in &ranges {
+                assert_eq!(r.start, next, "{n}: {ranges:?}");
+                assert!(
+                    r.end - r.start <= CHUNK && r.end > r.start,
+                    "{n}: {ranges:?}"
+                );
+                next = r.end;
+            }
+            assert_eq!(next, n);
+            let mut out = vec![f64::NAN; n];
+            for_each_chunk(&mut out, |offset, c| {
+                assert!(c.len() <= CHUNK);
+                c.iter_mut()
+                    .enumerate()
+                    .for_each(|(k, o)| *o = (offset + k) as f64);
+            });
+            assert!(out.iter().enumerate().all(|(k, &o)| o == k as f64), "{n}");
+        }
+    }
+
+    #[test]
     fn cholesky_solves_a_positive_definite_system_and_refuses_others() {
         // A = B Bᵀ + I for a fixed B, its lower triangle row-major.
         let k = 4;
@@ -997,6 +1026,14 @@ mod tests {
                     assert_eq!(z[p], 0.0, "pair {p} is bound");
                 }
             }
+        }
+        // A block round-off made indefinite falls back to `K`'s diagonal, `w`.
+        let mut factors = factors;
+        factors.diagonal.iter_mut().for_each(|d| *d = true);
+        precondition(&lin, &m, &blocks, &factors, &free, &phi, &mut z);
+        for p in 0..np {
+            let want = if free[p] { phi[p] / w[p] } else { 0.0 };
+            assert!(close(z[p], want), "pair {p}: {} against {want}", z[p]);
         }
     }
 }
