@@ -124,13 +124,7 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
     if let Err((path, message)) = cp.scenario.validate() {
         return refuse(format!("scenario.{path}: {message}"));
     }
-    let t = &cp.scenario.time;
-    let time = TimeParams {
-        dt: t.dt,
-        t_start: t.t_start,
-        t_end: t.t_end,
-        steps: cp.scenario.steps(),
-    };
+    let time = TimeParams::of(&cp.scenario);
     if cp.step > time.steps {
         return refuse(format!(
             "step {} is past the scenario's last step, {}",
@@ -687,13 +681,7 @@ mod tests {
         let accepted: &[Edit] = &[
             // The checkpoint a finished run writes: the clock at the last step.
             |c| {
-                let t = &c.scenario.time;
-                let time = TimeParams {
-                    dt: t.dt,
-                    t_start: t.t_start,
-                    t_end: t.t_end,
-                    steps: c.scenario.steps(),
-                };
+                let time = TimeParams::of(&c.scenario);
                 c.step = time.steps;
                 c.time = time.time_at(time.steps);
                 c.previous = time.time_at(time.steps - 1);

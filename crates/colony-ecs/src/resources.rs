@@ -21,6 +21,17 @@ pub struct TimeParams {
 }
 
 impl TimeParams {
+    /// The time stepping of `scenario`.
+    #[must_use]
+    pub fn of(scenario: &colony_scenario::Scenario) -> Self {
+        Self {
+            dt: scenario.time.dt,
+            t_start: scenario.time.t_start,
+            t_end: scenario.time.t_end,
+            steps: scenario.steps(),
+        }
+    }
+
     /// Time after `step` steps: `t_start + step·dt` (a product, so no drift from summing), never
     /// past `t_end`, and exactly `t_end` after the last step.
     #[must_use]

@@ -201,12 +201,7 @@ impl<V: Vector> Simulation<V> {
             .relaxation
             .as_ref()
             .map_or(MassWeighting::EndOfStep, |r| r.mass_weighting);
-        world.insert_resource(TimeParams {
-            dt: scenario.time.dt,
-            t_start: t0,
-            t_end: scenario.time.t_end,
-            steps: scenario.steps(),
-        });
+        world.insert_resource(TimeParams::of(scenario));
         world.insert_resource(Clock {
             step: 0,
             time: t0,
