@@ -105,7 +105,16 @@ fn every_stress_scene_has_its_documented_outcome() {
             _ => {
                 assert_eq!(code, Some(0), "{name}: {err}");
                 let s = json(&out.join("summary.json"));
-                assert_eq!(s["converged"], true, "{name}");
+                // `converged` speaks of the relaxation: `null` in a scene that has none.
+                let relaxes = json(&repo(&format!("scenarios/stress/{name}.json")))
+                    .get("relaxation")
+                    .is_some();
+                let expected = if relaxes {
+                    Value::Bool(true)
+                } else {
+                    Value::Null
+                };
+                assert_eq!(s["converged"], expected, "{name}");
                 let fin = json(&out.join("final.json"));
                 let grains = fin["grains"].as_array().unwrap();
                 let scale: f64 = grains

@@ -29,10 +29,11 @@ pub struct Summary {
     pub name: String,
     /// 2 or 3.
     pub dimension: usize,
-    /// `"completed"`, `"not_converged"` or `"non_finite"`.
+    /// `"completed"`, `"interrupted"`, `"not_converged"`, `"non_finite"` or `"unstable"`.
     pub status: String,
-    /// Whether every step's relaxation reached tolerance (and the run completed).
-    pub converged: bool,
+    /// Whether every step's relaxation reached tolerance and no step failed; `None` (written as
+    /// `null`) in a scene without a relaxation, whose overlaps nothing bounds.
+    pub converged: Option<bool>,
     /// Grain count at the end (of the last good state, on failure).
     pub grains: usize,
     /// Steps completed.
@@ -357,7 +358,7 @@ fn drive<V: Vector>(
         name: scenario.name().to_string(),
         dimension: V::DIM,
         status: status.to_string(),
-        converged: failure.is_none(),
+        converged: scenario.relaxation.is_some().then_some(failure.is_none()),
         grains: grains.len(),
         steps,
         time,
