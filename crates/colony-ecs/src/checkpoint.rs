@@ -332,7 +332,6 @@ impl<V: Vector> Simulation<V> {
                 )));
             }
             let mut e = world.spawn((
-                Grain,
                 GrainId(g.id),
                 Lineage::new(g.parent, g.generation, g.birth_time),
                 Position(vec_of::<V>(&g.position, "a position")?),

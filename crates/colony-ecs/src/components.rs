@@ -7,11 +7,10 @@ use colony_kernel::Vector;
 use colony_kernel::budding::BudState;
 use colony_kernel::growth::GrowthLaw;
 
-/// Marks an entity as a grain (resources are entities too: broad queries filter on this).
-#[derive(Component, Clone, Copy, Debug, Default)]
-pub struct Grain;
-
 /// The grain's stable identifier: unique, assigned in spawn order, written to every output.
+/// Resources are entities too, so a query that names no other grain component filters on
+/// `With<GrainId>`. There is no marker component besides: a zero-sized column still costs
+/// `bevy_ecs`'s two change ticks, 8 bytes a grain.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct GrainId(pub u64);
 

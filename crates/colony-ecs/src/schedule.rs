@@ -179,7 +179,7 @@ impl Plan {
     /// The components grain entities of this scene carry.
     #[must_use]
     pub fn components(&self) -> Vec<&'static str> {
-        let mut v = vec!["Grain", "GrainId", "Lineage", "Position"];
+        let mut v = vec!["GrainId", "Lineage", "Position"];
         if self.velocities() {
             v.push("Velocity");
         }

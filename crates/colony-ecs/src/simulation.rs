@@ -332,7 +332,6 @@ impl<V: Vector> Simulation<V> {
             };
             let mass = ball_mass::<V>(spec.radius, scenario.density);
             let mut entity = world.spawn((
-                Grain,
                 GrainId(id),
                 Lineage::new(spec.parent, spec.generation, spec.birth_time),
                 Position(position),

@@ -45,7 +45,7 @@ pub fn advance_clock<V: Vector>(
     mut clock: ResMut<Clock>,
     table: Res<GrainTable>,
     mut snapshot: ResMut<StepSnapshot<V>>,
-    grains: Query<(&Position<V>, Option<&Velocity<V>>), With<Grain>>,
+    grains: Query<(&Position<V>, Option<&Velocity<V>>)>,
 ) {
     clock.previous = clock.time;
     clock.step += 1;
@@ -80,7 +80,7 @@ pub fn bud_grains<V: Vector>(
     mut table: ResMut<GrainTable>,
     mut next_id: ResMut<NextGrainId>,
     mut snapshot: ResMut<StepSnapshot<V>>,
-    mut grains: Query<(&GrainId, &Position<V>, &Radius, &Lineage, &mut Budding<V>), With<Grain>>,
+    mut grains: Query<(&GrainId, &Position<V>, &Radius, &Lineage, &mut Budding<V>)>,
 ) {
     let t = clock.time;
     let adjacent = adjacent_angle(params.daughter_max_radius, params.daughter_max_radius);
@@ -110,7 +110,6 @@ pub fn bud_grains<V: Vector>(
                 max_radius: params.daughter_max_radius,
             };
             let mut bud = commands.spawn((
-                Grain,
                 GrainId(bud_id),
                 Lineage::new(Some(id.0), lineage.generation() + 1, Some(t)),
                 Position(x.0 + dir * r.0),
@@ -145,16 +144,13 @@ pub fn limit_growth<V: Vector>(
     params: Res<NutrientParams>,
     table: Res<GrainTable>,
     mut snapshot: ResMut<StepSnapshot<V>>,
-    mut grains: Query<
-        (
-            &Position<V>,
-            &Radius,
-            &Mass,
-            Option<&mut Growth>,
-            Option<&mut Budding<V>>,
-        ),
-        With<Grain>,
-    >,
+    mut grains: Query<(
+        &Position<V>,
+        &Radius,
+        &Mass,
+        Option<&mut Growth>,
+        Option<&mut Budding<V>>,
+    )>,
 ) {
     let dt = clock.dt();
     let (mut mass, mut moment) = (0.0, V::ZERO);
@@ -201,7 +197,7 @@ pub fn limit_growth<V: Vector>(
 pub fn grow_grains<V: Vector>(
     clock: Res<Clock>,
     material: Res<MaterialParams>,
-    mut grains: Query<(&Growth, &mut Radius, &mut Mass, &mut RelaxationMass), With<Grain>>,
+    mut grains: Query<(&Growth, &mut Radius, &mut Mass, &mut RelaxationMass)>,
 ) {
     let (t, mid) = (clock.time, 0.5 * (clock.previous + clock.time));
     let density = material.density;
@@ -226,7 +222,7 @@ pub fn detect_contacts<V: Vector>(
     mut build: ResMut<ContactBuild<V>>,
     mut order: ResMut<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
-    grains: Query<(&Position<V>, &Radius), With<Grain>>,
+    grains: Query<(&Position<V>, &Radius)>,
 ) {
     let n = table.entities.len();
     if !params.grid {
@@ -345,15 +341,12 @@ pub fn relax_overlaps<V: Vector>(
     mut stats: ResMut<RelaxationStats>,
     audit: Option<ResMut<RelaxationAudit>>,
     ids: Query<&GrainId>,
-    mut grains: Query<
-        (
-            &mut Position<V>,
-            &Radius,
-            &RelaxationMass,
-            &mut InducedVelocity<V>,
-        ),
-        With<Grain>,
-    >,
+    mut grains: Query<(
+        &mut Position<V>,
+        &Radius,
+        &RelaxationMass,
+        &mut InducedVelocity<V>,
+    )>,
 ) {
     let b = &mut *buffers;
     b.positions.clear();
@@ -484,16 +477,13 @@ pub fn integrate_contacts<V: Vector>(
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<IntegrationStats>,
     ids: Query<&GrainId>,
-    mut grains: Query<
-        (
-            &mut Position<V>,
-            &mut Velocity<V>,
-            &Radius,
-            &Mass,
-            &mut Force<V>,
-        ),
-        With<Grain>,
-    >,
+    mut grains: Query<(
+        &mut Position<V>,
+        &mut Velocity<V>,
+        &Radius,
+        &Mass,
+        &mut Force<V>,
+    )>,
 ) {
     let b = &mut *buffers;
     b.positions.clear();
@@ -552,7 +542,7 @@ pub fn integrate_contacts<V: Vector>(
 /// Free flight `x ← x + dt v` for scenes with initial velocities and no force.
 pub fn drift_grains<V: Vector>(
     clock: Res<Clock>,
-    mut grains: Query<(&mut Position<V>, &Velocity<V>), With<Grain>>,
+    mut grains: Query<(&mut Position<V>, &Velocity<V>)>,
 ) {
     let dt = clock.dt();
     for (mut x, v) in &mut grains {
@@ -576,17 +566,14 @@ pub fn record_stats<V: Vector>(
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<StepStats<V>>,
     mut series: ResMut<SeriesBuffer<V>>,
-    grains: Query<
-        (
-            &Position<V>,
-            Option<&Velocity<V>>,
-            &InducedVelocity<V>,
-            &Radius,
-            &Mass,
-            &RelaxationMass,
-        ),
-        With<Grain>,
-    >,
+    grains: Query<(
+        &Position<V>,
+        Option<&Velocity<V>>,
+        &InducedVelocity<V>,
+        &Radius,
+        &Mass,
+        &RelaxationMass,
+    )>,
 ) {
     *stats = measure_stats(&table, &contacts, &order, &mut buffers, &grains);
     if clock.step.is_multiple_of(log.every) || clock.step >= time.steps {
@@ -621,17 +608,14 @@ pub fn measure_stats<V: Vector>(
     contacts: &Contacts,
     order: &KernelOrder,
     buffers: &mut KernelBuffers<V>,
-    grains: &Query<
-        (
-            &Position<V>,
-            Option<&Velocity<V>>,
-            &InducedVelocity<V>,
-            &Radius,
-            &Mass,
-            &RelaxationMass,
-        ),
-        With<Grain>,
-    >,
+    grains: &Query<(
+        &Position<V>,
+        Option<&Velocity<V>>,
+        &InducedVelocity<V>,
+        &Radius,
+        &Mass,
+        &RelaxationMass,
+    )>,
 ) -> StepStats<V> {
     let b = buffers;
     b.positions.clear();
