@@ -203,6 +203,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// What an inner solve of the linear problem did.
+#[derive(Debug)]
 pub(crate) struct LinearSolve {
     pub iterations: u32,
     /// Matrix-vector products, each a pass over the pairs (and the grains).

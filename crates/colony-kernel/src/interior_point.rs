@@ -1281,4 +1281,318 @@ mod tests {
             );
         }
     }
+
+    /// The reduced masses `ρ_p` of the pairs, for a `Problem` built by hand.
+    fn reduced_masses(lin: &Linearised<'_, DVec2>, m: &[f64]) -> Vec<f64> {
+        lin.pairs()
+            .iter()
+            .map(|&[i, j]| {
+                let (a, b) = (m[i as usize], m[j as usize]);
+                a * b / (a + b)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_warm_start_runs_twice_the_root_of_the_grains_and_at_least_the_floor() {
+        assert_eq!(warm_iterations(1), WARM_ITERATIONS);
+        assert_eq!(warm_iterations(2500), WARM_ITERATIONS);
+        assert_eq!(warm_iterations(10_000), 200);
+        // 2 √10 001 = 200.01: rounded up.
+        assert_eq!(warm_iterations(10_001), 201);
+        assert_eq!(warm_iterations(1 << 20), 2048);
+    }
+
+    #[test]
+    fn the_step_stops_where_a_slack_or_a_multiplier_would_reach_zero() {
+        // Nothing decreasing: the full step.
+        assert_eq!(
+            max_step(&[1.0, 2.0], &[0.0, 3.0], &[1.0, 1.0], &[0.0, 0.5]),
+            1.0
+        );
+        // The first slack reaches zero at a quarter, the second multiplier at a half.
+        assert_eq!(
+            max_step(&[1.0, 2.0], &[-4.0, 1.0], &[1.0, 1.0], &[0.0, -2.0]),
+            0.25
+        );
+        assert_eq!(
+            max_step(&[1.0, 2.0], &[-1.0, 1.0], &[1.0, 1.0], &[0.0, -2.0]),
+            0.5
+        );
+    }
+
+    /// The solve minimises the displacement from before the separations already applied:
+    /// on a row of discs (every normal along `x`, so the linearisation is exact), a solve from
+    /// a state pushed on by separations `a`, with `a` given as applied, returns the separations
+    /// a solve from the first state returns, pulling back what was pushed too far. Cold (the
+    /// interior steps and the crossover) and warm (`apgd`'s start) alike.
+    #[test]
+    fn separations_already_applied_are_counted_in_the_displacement() {
+        let x0: Vec<DVec2> = [0.0, 0.8, 1.7, 2.6, 3.6, 5.0]
+            .iter()
+            .map(|&x| DVec2::new(x, 0.0))
+            .collect();
+        let r = vec![0.5; 6];
+        let m = vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0];
+        let all = ContactList::all_pairs(6);
+        let np = all.pairs.len();
+        let tolerance = 1e-11;
+        let run = |lin: &Linearised<'_, DVec2>, applied: &[f64], warm: bool| {
+            TEST_WARM.with(|c| c.set(warm));
+            let mut mu = vec![0.0; np];
+            let report = solve(lin, &m, applied, &mut mu, tolerance, 1000, &mut None);
+            TEST_WARM.with(|c| c.set(true));
+            assert!(report.converged, "{report:?}");
+            (mu, report)
+        };
+        let lin0 = Linearised::new(&x0, &r, &m, &all);
+        let (mu0, cold0) = run(&lin0, &vec![0.0; np], false);
+        assert!(cold0.iterations > 0, "the interior steps ran");
+        assert!(mu0.iter().any(|&m| m > 0.1), "{mu0:?}");
+        // Push on: every pair half as far again as needed, and a little more.
+        let a: Vec<f64> = mu0.iter().map(|m| 1.5 * m + 0.02).collect();
+        let x1: Vec<DVec2> = x0.iter().zip(lin0.moves(&a)).map(|(x, d)| *x + d).collect();
+        let lin1 = Linearised::new(&x1, &r, &m, &all);
+        for warm in [false, true] {
+            let (mu1, report) = run(&lin1, &a, warm);
+            let far = mu0
+                .iter()
+                .zip(&mu1)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            assert!(far < 1e-9, "warm {warm}: {far}, {report:?}");
+            // And it says so itself: its separations pass the test at `a`.
+            let mut gap = vec![0.0; np];
+            lin1.gaps_at(&mu1, &a, &mut gap);
+            let (worst, held) = test(&mu1, &gap);
+            assert!(worst <= tolerance && held <= tolerance, "{worst} {held}");
+        }
+    }
+
+    /// On a squeezed patch given separations far beyond its answer as applied, whatever path
+    /// the solve takes, what it returns passes the solvers' whole test there: no overlap, and
+    /// no pair holding a separation with a gap.
+    #[test]
+    fn an_answer_from_far_beyond_passes_both_halves_of_the_test() {
+        let (x, r, m) = squeezed_patch();
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let np = lin.len();
+        let tolerance = 1e-10;
+        for scale in [0.05, 0.5, 5.0] {
+            let applied: Vec<f64> = (0..np).map(|p| scale * (p % 3) as f64).collect();
+            let mut mu = vec![0.0; np];
+            let report = solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None);
+            assert!(report.converged, "{report:?}");
+            let mut gap = vec![0.0; np];
+            lin.gaps_at(&mu, &applied, &mut gap);
+            let (worst, held) = test(&mu, &gap);
+            assert!(worst <= tolerance, "scale {scale}: overlap {worst}");
+            assert!(held <= tolerance, "scale {scale}: held gap {held}");
+        }
+    }
+
+    /// Given the answer's own active set, a crossover holds it in one factorisation and
+    /// returns the answer's separations `λ / ρ`, from the answer's multipliers or from half
+    /// of them (the multiplier rounds make up the rest).
+    #[test]
+    fn a_crossover_from_the_answers_active_set_returns_the_answer() {
+        let (x, r, m) = squeezed_patch();
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let np = lin.len();
+        let tolerance = 1e-10;
+        let zeros = vec![0.0; np];
+        let mut answer = vec![0.0; np];
+        assert!(solve(&lin, &m, &zeros, &mut answer, tolerance, 1000, &mut None).converged);
+        let problem = Problem {
+            lin: &lin,
+            masses: &m,
+            rho: reduced_masses(&lin, &m),
+            y_a: vec![0.0; 128],
+        };
+        assert!(problem.rho.iter().any(|&r| (r - 1.0).abs() > 0.1));
+        let holding: Vec<bool> = answer.iter().map(|&a| a > 0.0).collect();
+        let cache = Cache::new(64, 2, lin.shared_pairs()).expect("pattern");
+        for scale in [1.0, 0.5] {
+            let lambda: Vec<f64> = (0..np)
+                .map(|p| scale * problem.rho[p] * answer[p])
+                .collect();
+            let mut counts = Counts::default();
+            let mut mu = vec![0.0; np];
+            let report = try_crossover(
+                &problem,
+                &cache,
+                &zeros,
+                &holding,
+                &lambda,
+                tolerance,
+                1000,
+                &mut counts,
+                &mut mu,
+            )
+            .expect("the answer's set is consistent");
+            assert!(report.converged);
+            assert_eq!(report.iterations, 1, "one factorisation");
+            let far = mu
+                .iter()
+                .zip(&answer)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            assert!(far < 1e-8, "scale {scale}: {far}");
+        }
+    }
+
+    /// A solve on the list its cache was built for keeps the cache (its symbolic factorisation
+    /// and pattern); a list with other pairs, or of another dimension, gets a new one.
+    #[test]
+    fn a_solve_on_the_same_list_keeps_its_symbolic_factorisation() {
+        let (x, r, m) = squeezed_patch();
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let np = lin.len();
+        let zeros = vec![0.0; np];
+        let mut cache = None;
+        let pattern =
+            |cache: &Option<Cache>| cache.as_ref().expect("a cache").permuted.row_idx().as_ptr();
+        let mut mu = vec![0.0; np];
+        TEST_WARM.with(|c| c.set(false));
+        assert!(solve(&lin, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        let first = pattern(&cache);
+        // A rebuilt list with the same pairs.
+        let again = ContactList::all_pairs(64);
+        let lin_again = Linearised::new(&x, &r, &m, &again);
+        assert!(solve(&lin_again, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        assert_eq!(pattern(&cache), first, "the same pattern, kept");
+        // The same pairs in 3-D: another pattern.
+        let x3: Vec<crate::math::DVec3> = x
+            .iter()
+            .map(|p| crate::math::DVec3::new(p.x, p.y, 0.0))
+            .collect();
+        let lin3 = Linearised::new(&x3, &r, &m, &again);
+        assert!(solve(&lin3, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        TEST_WARM.with(|c| c.set(true));
+        assert_eq!(cache.as_ref().expect("a cache").dim, 3);
+        assert_ne!(
+            pattern(&cache),
+            first,
+            "a pattern for three unknowns a grain"
+        );
+    }
+
+    /// The work a solve reports: where `apgd`'s warm start finishes, its passes and the one
+    /// of the test, and no factorisation.
+    #[test]
+    fn a_warm_finish_reports_apgds_passes_and_the_tests() {
+        let x = vec![DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0)];
+        let (r, m) = (vec![1.0, 1.0], vec![1.0, 3.0]);
+        let all = ContactList::all_pairs(2);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let mut alone = vec![0.0];
+        let apgd = crate::dual::solve_apgd(&lin, &[0.0], &mut alone, 1e-12, WARM_ITERATIONS);
+        assert!(apgd.converged && apgd.products > 1);
+        let mut mu = vec![0.0];
+        let report = solve(&lin, &m, &[0.0], &mut mu, 1e-12, 1000, &mut None);
+        assert!(report.converged);
+        assert_eq!(report.iterations, 0);
+        assert_eq!(report.products, apgd.products + 1);
+        assert_eq!(mu, alone);
+    }
+
+    /// With its own shift, the warm start on the squeezed patch is finished by the interior
+    /// steps, with no cold start after it: the solve makes exactly the factorisations of the
+    /// interior steps from `apgd`'s guess.
+    #[test]
+    fn the_default_warm_start_is_finished_without_a_cold_one() {
+        let (x, r, m) = squeezed_patch();
+        let tolerance = 1e-10;
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let np = lin.len();
+        let zeros = vec![0.0; np];
+        let problem = Problem {
+            lin: &lin,
+            masses: &m,
+            rho: reduced_masses(&lin, &m),
+            y_a: vec![0.0; 128],
+        };
+        let mut counts = Counts::default();
+        let mut mu = vec![0.0; np];
+        let Warm::From(guess) = warm_start(&problem, &zeros, tolerance, &mut counts, &mut mu)
+        else {
+            panic!("apgd should not finish this patch in its warm-start iterations");
+        };
+        let cache = Cache::new(64, 2, lin.shared_pairs()).expect("pattern");
+        let alone = interior_point(
+            &problem,
+            &cache,
+            &zeros,
+            Some(&guess),
+            &mut mu,
+            tolerance,
+            1000,
+            &mut counts,
+        );
+        assert!(alone.converged, "{alone:?}");
+        let mut whole = vec![0.0; np];
+        let report = solve(&lin, &m, &zeros, &mut whole, tolerance, 1000, &mut None);
+        assert!(report.converged);
+        assert_eq!(
+            report.iterations, alone.iterations,
+            "no cold start after it"
+        );
+        assert_eq!(whole, mu);
+    }
+
+    /// The test a warm start or a crossover must pass has two halves, and each refuses on its
+    /// own: an overlap left where no pair holds a separation, or a pair held apart with a gap
+    /// and no overlap anywhere.
+    #[test]
+    fn the_test_refuses_an_overlap_and_a_held_gap_each_on_its_own() {
+        // Overlap 0.5 along x; the answer is a separation of 0.5.
+        let x = vec![DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0)];
+        let (r, m) = (vec![1.0, 1.0], vec![1.0, 3.0]);
+        let all = ContactList::all_pairs(2);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let problem = Problem {
+            lin: &lin,
+            masses: &m,
+            rho: reduced_masses(&lin, &m),
+            y_a: vec![0.0; 4],
+        };
+        let mut counts = Counts::default();
+        let mut check = |trial: f64| passes(&problem, &[0.0], &[trial], 1e-12, &mut counts);
+        assert_eq!(check(0.0), None, "an overlap, nothing held");
+        assert_eq!(check(2.0), None, "no overlap, a gap of 1.5 held");
+        assert_eq!(check(0.5), Some(0.0));
+        assert_eq!(counts.passes, 3);
+    }
+
+    /// The interior steps' own efficiency, which the answer's test cannot see (a slower
+    /// centring, a worse start or a crossover tried at the wrong time still ends at the answer):
+    /// on the squeezed patch, cold or from `apgd`'s start, with or without separations applied,
+    /// Mehrotra's steps and the crossover finish in 13 to 19 factorisations (session 21). The
+    /// bound is 20: a change that needs more should say so here and in `docs/performance.md`.
+    #[test]
+    fn mehrotras_steps_finish_the_squeezed_patch_in_few_factorisations() {
+        let (x, r, m) = squeezed_patch();
+        let all = ContactList::all_pairs(64);
+        let lin = Linearised::new(&x, &r, &m, &all);
+        let np = lin.len();
+        for tolerance in [1e-6, 1e-10, 1e-12] {
+            for warm in [false, true] {
+                for scale in [0.0, 0.05] {
+                    let applied: Vec<f64> = (0..np).map(|p| scale * (p % 3) as f64).collect();
+                    TEST_WARM.with(|c| c.set(warm));
+                    let mut mu = vec![0.0; np];
+                    let report = solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None);
+                    TEST_WARM.with(|c| c.set(true));
+                    assert!(
+                        report.converged && (1..=20).contains(&report.iterations),
+                        "tolerance {tolerance}, warm {warm}, applied {scale}: {report:?}"
+                    );
+                }
+            }
+        }
+    }
 }
