@@ -566,14 +566,7 @@ pub fn record_stats<V: Vector>(
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<StepStats<V>>,
     mut series: ResMut<SeriesBuffer<V>>,
-    grains: Query<(
-        &Position<V>,
-        Option<&Velocity<V>>,
-        &InducedVelocity<V>,
-        &Radius,
-        &Mass,
-        &RelaxationMass,
-    )>,
+    grains: StatsQuery<V>,
 ) {
     *stats = measure_stats(&table, &contacts, &order, &mut buffers, &grains);
     if clock.step.is_multiple_of(log.every) || clock.step >= time.steps {
@@ -601,6 +594,20 @@ pub fn record_stats<V: Vector>(
     }
 }
 
+/// What [`measure_stats`] reads of each grain.
+pub type StatsQuery<'w, 's, V> = Query<
+    'w,
+    's,
+    (
+        &'static Position<V>,
+        Option<&'static Velocity<V>>,
+        &'static InducedVelocity<V>,
+        &'static Radius,
+        &'static Mass,
+        &'static RelaxationMass,
+    ),
+>;
+
 /// The invariants of the current state (sums in table order; the overlap over the contact list,
 /// in kernel order).
 pub fn measure_stats<V: Vector>(
@@ -608,14 +615,7 @@ pub fn measure_stats<V: Vector>(
     contacts: &Contacts,
     order: &KernelOrder,
     buffers: &mut KernelBuffers<V>,
-    grains: &Query<(
-        &Position<V>,
-        Option<&Velocity<V>>,
-        &InducedVelocity<V>,
-        &Radius,
-        &Mass,
-        &RelaxationMass,
-    )>,
+    grains: &StatsQuery<V>,
 ) -> StepStats<V> {
     let b = buffers;
     b.positions.clear();

@@ -333,7 +333,30 @@ struct Problem<'l, 'a, V> {
     y_a: Vec<f64>,
 }
 
-impl<V: Vector> Problem<'_, '_, V> {
+impl<'l, 'a, V: Vector> Problem<'l, 'a, V> {
+    /// The problem on `lin` for grains of `masses`, with separations `applied` already applied.
+    fn new(lin: &'l Linearised<'a, V>, masses: &'l [f64], applied: &[f64]) -> Self {
+        let rho = lin
+            .pairs()
+            .iter()
+            .map(|&[i, j]| {
+                let (mi, mj) = (masses[i as usize], masses[j as usize]);
+                mi * mj / (mi + mj)
+            })
+            .collect();
+        let y_a = lin
+            .moves(applied)
+            .iter()
+            .flat_map(|x| (0..V::DIM).map(move |k| x.component(k)))
+            .collect();
+        Self {
+            lin,
+            masses,
+            rho,
+            y_a,
+        }
+    }
+
     fn unknowns(&self) -> usize {
         self.masses.len() * V::DIM
     }
@@ -464,25 +487,7 @@ pub(crate) fn solve<V: Vector>(
     let Some(cache) = cache.as_ref() else {
         return Counts::default().failed();
     };
-    let rho = lin
-        .pairs()
-        .iter()
-        .map(|&[i, j]| {
-            let (mi, mj) = (masses[i as usize], masses[j as usize]);
-            mi * mj / (mi + mj)
-        })
-        .collect();
-    let y_a = lin
-        .moves(applied)
-        .iter()
-        .flat_map(|x| (0..V::DIM).map(move |k| x.component(k)))
-        .collect();
-    let problem = Problem {
-        lin,
-        masses,
-        rho,
-        y_a,
-    };
+    let problem = Problem::new(lin, masses, applied);
     let mut counts = Counts::default();
     match warm_start(&problem, applied, tolerance, &mut counts, mu) {
         Warm::Solved(held) => return counts.report(true, held),
@@ -1089,19 +1094,7 @@ mod tests {
         };
         // The failing warm start on its own.
         TEST_WARM_SHIFT.with(|c| c.set(0.0));
-        let problem = Problem {
-            lin: &lin,
-            masses: &m,
-            rho: lin
-                .pairs()
-                .iter()
-                .map(|&[i, j]| {
-                    let (a, b) = (m[i as usize], m[j as usize]);
-                    a * b / (a + b)
-                })
-                .collect(),
-            y_a: vec![0.0; 128],
-        };
+        let problem = Problem::new(&lin, &m, &vec![0.0; np]);
         let mut counts = Counts::default();
         let mut mu = vec![0.0; np];
         let Warm::From(guess) =
@@ -1282,17 +1275,6 @@ mod tests {
         }
     }
 
-    /// The reduced masses `ρ_p` of the pairs, for a `Problem` built by hand.
-    fn reduced_masses(lin: &Linearised<'_, DVec2>, m: &[f64]) -> Vec<f64> {
-        lin.pairs()
-            .iter()
-            .map(|&[i, j]| {
-                let (a, b) = (m[i as usize], m[j as usize]);
-                a * b / (a + b)
-            })
-            .collect()
-    }
-
     #[test]
     fn the_warm_start_runs_twice_the_root_of_the_grains_and_at_least_the_floor() {
         assert_eq!(warm_iterations(1), WARM_ITERATIONS);
@@ -1405,12 +1387,7 @@ mod tests {
         let zeros = vec![0.0; np];
         let mut answer = vec![0.0; np];
         assert!(solve(&lin, &m, &zeros, &mut answer, tolerance, 1000, &mut None).converged);
-        let problem = Problem {
-            lin: &lin,
-            masses: &m,
-            rho: reduced_masses(&lin, &m),
-            y_a: vec![0.0; 128],
-        };
+        let problem = Problem::new(&lin, &m, &zeros);
         assert!(problem.rho.iter().any(|&r| (r - 1.0).abs() > 0.1));
         let holding: Vec<bool> = answer.iter().map(|&a| a > 0.0).collect();
         let cache = Cache::new(64, 2, lin.shared_pairs()).expect("pattern");
@@ -1510,12 +1487,7 @@ mod tests {
         let lin = Linearised::new(&x, &r, &m, &all);
         let np = lin.len();
         let zeros = vec![0.0; np];
-        let problem = Problem {
-            lin: &lin,
-            masses: &m,
-            rho: reduced_masses(&lin, &m),
-            y_a: vec![0.0; 128],
-        };
+        let problem = Problem::new(&lin, &m, &zeros);
         let mut counts = Counts::default();
         let mut mu = vec![0.0; np];
         let Warm::From(guess) = warm_start(&problem, &zeros, tolerance, &mut counts, &mut mu)
@@ -1554,12 +1526,7 @@ mod tests {
         let (r, m) = (vec![1.0, 1.0], vec![1.0, 3.0]);
         let all = ContactList::all_pairs(2);
         let lin = Linearised::new(&x, &r, &m, &all);
-        let problem = Problem {
-            lin: &lin,
-            masses: &m,
-            rho: reduced_masses(&lin, &m),
-            y_a: vec![0.0; 4],
-        };
+        let problem = Problem::new(&lin, &m, &[0.0]);
         let mut counts = Counts::default();
         let mut check = |trial: f64| passes(&problem, &[0.0], &[trial], 1e-12, &mut counts);
         assert_eq!(check(0.0), None, "an overlap, nothing held");
