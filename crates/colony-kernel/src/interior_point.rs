@@ -962,6 +962,14 @@ mod tests {
         (d, report.iterations)
     }
 
+    /// The largest difference between two vectors of separations, entry by entry.
+    fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// A solve stopped short by its cap is not applied: the relaxation finishes with `apgd`
     /// on the same linearisation and reaches the same least-displacement state.
     #[test]
@@ -1118,11 +1126,7 @@ mod tests {
         let (failed_first, mu_after) = solve_with(0.0);
         let (normal, mu_normal) = solve_with(WARM_SHIFT);
         assert!(failed_first.converged && normal.converged);
-        let far = mu_after
-            .iter()
-            .zip(&mu_normal)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let far = largest_difference(&mu_after, &mu_normal);
         assert!(far < 1e-8, "{far}");
     }
 
@@ -1337,11 +1341,7 @@ mod tests {
         let lin1 = Linearised::new(&x1, &r, &m, &all);
         for warm in [false, true] {
             let (mu1, report) = run(&lin1, &a, warm);
-            let far = mu0
-                .iter()
-                .zip(&mu1)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f64::max);
+            let far = largest_difference(&mu0, &mu1);
             assert!(far < 1e-9, "warm {warm}: {far}, {report:?}");
             // And it says so itself: its separations pass the test at `a`.
             let mut gap = vec![0.0; np];
@@ -1411,11 +1411,7 @@ mod tests {
             .expect("the answer's set is consistent");
             assert!(report.converged);
             assert_eq!(report.iterations, 1, "one factorisation");
-            let far = mu
-                .iter()
-                .zip(&answer)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f64::max);
+            let far = largest_difference(&mu, &answer);
             assert!(far < 1e-8, "scale {scale}: {far}");
         }
     }
