@@ -44,6 +44,20 @@ const MIN_PARALLEL_LEN: usize = if cfg!(test) { 1024 } else { 2048 };
 /// Reductions sum chunks of this many terms, then the chunk sums in order.
 const CHUNK: usize = 4096;
 
+#[cfg(test)]
+thread_local! {
+    /// Passes over the pairs made on this thread, counted where they are made: the tests hold
+    /// the solvers' reported `products` to it.
+    pub(crate) static PASSES: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// Counts one pass over the pairs (`PASSES`, tests only).
+#[inline]
+pub(crate) fn count_pass() {
+    #[cfg(test)]
+    PASSES.with(|c| c.set(c.get() + 1));
+}
+
 /// The contacts of a state, linearised.
 pub(crate) struct Linearised<'a, V> {
     pairs: &'a Arc<[Pair]>,
@@ -126,6 +140,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
 
     /// `out = G delta`: the change of every gap for separations `delta`; returns the moves.
     pub(crate) fn apply(&self, delta: &[f64], out: &mut Vec<f64>) -> Vec<V> {
+        count_pass();
         let dx = self.moves(delta);
         out.clear();
         out.par_extend(
@@ -141,6 +156,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
     /// `out = c + G (y − applied)`: the linear gaps at separations `y`, without a separation
     /// vector in between.
     pub(crate) fn gaps_at(&self, y: &[f64], applied: &[f64], out: &mut [f64]) {
+        count_pass();
         let dx: Vec<V> = (0..self.grains)
             .into_par_iter()
             .with_min_len(MIN_PARALLEL_LEN)
@@ -765,7 +781,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geometry::ContactList;
     use crate::math::DVec2;
@@ -821,6 +837,149 @@ mod tests {
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
+    }
+
+    /// Iterations of the plain projected gradient `μ ← max(0, μ − t c(μ))` (the step `apgd`
+    /// takes, without its momentum) to pass the solvers' test from zero.
+    fn plain_projected_gradient(lin: &Linearised<'_, DVec2>, tolerance: f64) -> u32 {
+        let np = lin.len();
+        let t = 1.0 / lin.largest_eigenvalue();
+        let (applied, mut mu, mut c) = (vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+        for k in 0..200_000 {
+            lin.gaps_at(&mu, &applied, &mut c);
+            let (worst, held) = test(&mu, &c);
+            if worst <= tolerance && held <= tolerance {
+                return k;
+            }
+            for (m, c) in mu.iter_mut().zip(&c) {
+                *m = (*m - t * c).max(0.0);
+            }
+        }
+        panic!("the plain projected gradient did not converge");
+    }
+
+    /// Iterations each solver takes from zero to the tolerance on a problem.
+    fn iterations(lin: &Linearised<'_, DVec2>, m: &[f64], tolerance: f64, mprgp: bool) -> u32 {
+        let (applied, mut mu) = (vec![0.0; lin.len()], vec![0.0; lin.len()]);
+        let solve = if mprgp {
+            solve_mprgp(lin, m, &applied, &mut mu, tolerance, 1_000_000)
+        } else {
+            solve_apgd(lin, &applied, &mut mu, tolerance, 1_000_000)
+        };
+        assert!(solve.converged, "mprgp {mprgp}: {solve:?}");
+        solve.iterations
+    }
+
+    #[test]
+    fn apgds_momentum_needs_a_tenth_of_the_plain_gradients_iterations() {
+        // The squeezed patch of 64 discs with its light buds made as heavy as the rest (with
+        // them, the plain gradient did not reach even 1e-6 in 200 000 iterations): the same
+        // step and the same test, with and without Nesterov's momentum and its restart.
+        // Observed: 754 against 25 479.
+        let (x, r, m) = crate::interior_point::tests::squeezed_patch();
+        let m: Vec<f64> = m.iter().map(|m| m.max(1.0)).collect();
+        let contacts = ContactList::all_pairs(x.len());
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let plain = plain_projected_gradient(&lin, 1e-5);
+        let apgd = iterations(&lin, &m, 1e-5, false);
+        assert!(
+            10 * apgd <= plain,
+            "apgd {apgd}, the plain gradient {plain}"
+        );
+    }
+
+    #[test]
+    fn mprgp_needs_a_tenth_of_apgds_iterations_among_light_buds() {
+        // The squeezed patch with its buds of a hundredth of a cell's mass: `mprgp`'s block
+        // preconditioner takes the mass ratio out of the conditioning, `apgd`'s one step
+        // length cannot. Observed: 110 against 4077.
+        let (x, r, m) = crate::interior_point::tests::squeezed_patch();
+        let contacts = ContactList::all_pairs(x.len());
+        let lin = Linearised::new(&x, &r, &m, &contacts);
+        let apgd = iterations(&lin, &m, 1e-5, false);
+        let mprgp = iterations(&lin, &m, 1e-5, true);
+        assert!(10 * mprgp <= apgd, "mprgp {mprgp}, apgd {apgd}");
+    }
+
+    /// The passes over the pairs that `f` makes, counted where they are made.
+    pub(crate) fn passes_made<T>(f: impl FnOnce() -> T) -> (T, u64) {
+        let before = PASSES.with(std::cell::Cell::get);
+        let out = f();
+        (out, PASSES.with(std::cell::Cell::get) - before)
+    }
+
+    #[test]
+    fn both_solvers_report_the_passes_they_make() {
+        // `products` is the bench's count of pair visits (`docs/performance.md`): on the
+        // squeezed patch, with and without its light buds, from zero and from a start with
+        // separations applied.
+        let (x, r, m) = crate::interior_point::tests::squeezed_patch();
+        let heavy: Vec<f64> = m.iter().map(|m| m.max(1.0)).collect();
+        let contacts = ContactList::all_pairs(x.len());
+        for m in [&m, &heavy] {
+            let lin = Linearised::new(&x, &r, m, &contacts);
+            let np = lin.len();
+            let half: Vec<f64> = (0..np).map(|p| 0.01 * (p % 2) as f64).collect();
+            for applied in [vec![0.0; np], half] {
+                for mprgp in [false, true] {
+                    let mut mu = applied.clone();
+                    let (solve, made) = passes_made(|| {
+                        if mprgp {
+                            solve_mprgp(&lin, m, &applied, &mut mu, 1e-5, 1_000_000)
+                        } else {
+                            solve_apgd(&lin, &applied, &mut mu, 1e-5, 1_000_000)
+                        }
+                    });
+                    assert!(solve.converged && solve.iterations > 10, "{solve:?}");
+                    assert_eq!(solve.products, made, "mprgp {mprgp}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn separations_already_applied_are_counted_by_both_solvers() {
+        // A row of discs, where the linearisation is exact: pushed on past its answer by
+        // separations `a`, then solved again from there with `a` applied, each solver returns
+        // the first state's total separations, from `a` or from any other start.
+        let x0: Vec<DVec2> = [0.0, 0.8, 1.7, 2.6, 3.6, 5.0]
+            .iter()
+            .map(|&x| DVec2::new(x, 0.0))
+            .collect();
+        let r = vec![0.5; 6];
+        let m = vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0];
+        let all = ContactList::all_pairs(6);
+        let np = all.pairs.len();
+        let tolerance = 1e-11;
+        let run = |lin: &Linearised<'_, DVec2>, applied: &[f64], start: &[f64], mprgp: bool| {
+            let mut mu = start.to_vec();
+            let report = if mprgp {
+                solve_mprgp(lin, &m, applied, &mut mu, tolerance, 100_000)
+            } else {
+                solve_apgd(lin, applied, &mut mu, tolerance, 100_000)
+            };
+            assert!(report.converged, "mprgp {mprgp}: {report:?}");
+            mu
+        };
+        let lin0 = Linearised::new(&x0, &r, &m, &all);
+        let zero = vec![0.0; np];
+        for mprgp in [false, true] {
+            let mu0 = run(&lin0, &zero, &zero, mprgp);
+            assert!(mu0.iter().any(|&m| m > 0.1), "{mu0:?}");
+            let a: Vec<f64> = mu0.iter().map(|m| 1.5 * m + 0.02).collect();
+            let x1: Vec<DVec2> = x0.iter().zip(lin0.moves(&a)).map(|(x, d)| *x + d).collect();
+            let lin1 = Linearised::new(&x1, &r, &m, &all);
+            let other: Vec<f64> = (0..np).map(|p| 0.05 * (p % 3) as f64).collect();
+            for start in [&a, &zero, &other] {
+                let mu1 = run(&lin1, &a, start, mprgp);
+                let far = mu0
+                    .iter()
+                    .zip(&mu1)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(far < 1e-9, "mprgp {mprgp}, start {start:?}: {far}");
+            }
+        }
     }
 
     #[test]

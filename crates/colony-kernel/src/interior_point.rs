@@ -363,6 +363,7 @@ impl<'l, 'a, V: Vector> Problem<'l, 'a, V> {
 
     /// `out = J z`.
     fn stretch(&self, z: &[f64], out: &mut [f64]) {
+        crate::dual::count_pass();
         let d = V::DIM;
         for (p, (&[i, j], o)) in self.lin.pairs().iter().zip(out.iter_mut()).enumerate() {
             let n = self.lin.normal(p);
@@ -375,6 +376,7 @@ impl<'l, 'a, V: Vector> Problem<'l, 'a, V> {
 
     /// `out = Jᵀ w − M y_a`: the right-hand side for pair impulses `w`.
     fn forces(&self, w: &[f64], out: &mut [f64]) {
+        crate::dual::count_pass();
         let d = V::DIM;
         for (u, o) in out.iter_mut().enumerate() {
             *o = -self.masses[u / d] * self.y_a[u];
@@ -941,8 +943,9 @@ fn crossover<V: Vector>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use crate::dual::tests::passes_made;
     use crate::geometry::ContactList;
     use crate::math::DVec2;
     use crate::relaxation::{Method, RelaxParams, Relaxer, momentum};
@@ -1031,7 +1034,7 @@ mod tests {
 
     /// 64 discs of mixed radii on a hexagonal lattice squeezed to 0.9 of a diameter; every
     /// seventh a light bud.
-    fn squeezed_patch() -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+    pub(crate) fn squeezed_patch() -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
         let x: Vec<DVec2> = (0..64)
             .map(|k| {
                 let (a, b) = ((k % 8) as f64, (k / 8) as f64);
@@ -1548,12 +1551,17 @@ mod tests {
                     let applied: Vec<f64> = (0..np).map(|p| scale * (p % 3) as f64).collect();
                     TEST_WARM.with(|c| c.set(warm));
                     let mut mu = vec![0.0; np];
-                    let report = solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None);
+                    let (report, made) = passes_made(|| {
+                        solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None)
+                    });
                     TEST_WARM.with(|c| c.set(true));
                     assert!(
                         report.converged && (1..=20).contains(&report.iterations),
                         "tolerance {tolerance}, warm {warm}, applied {scale}: {report:?}"
                     );
+                    // And the passes it reports are the passes it made (the bench's pair
+                    // visits), counted where each is made.
+                    assert_eq!(report.products, made, "tolerance {tolerance}, warm {warm}");
                 }
             }
         }
