@@ -875,7 +875,8 @@ pub(crate) mod tests {
         // The squeezed patch of 64 discs with its light buds made as heavy as the rest (with
         // them, the plain gradient did not reach even 1e-6 in 200 000 iterations): the same
         // step and the same test, with and without Nesterov's momentum and its restart.
-        // Observed: 754 against 25 479.
+        // Observed: 754 against 25 479. The bound of 1000 also pins the momentum's schedule
+        // (`θ' = √(1 + 4θ²) / 2`, without the `1 +` before the root, needs 1747).
         let (x, r, m) = crate::interior_point::tests::squeezed_patch();
         let m: Vec<f64> = m.iter().map(|m| m.max(1.0)).collect();
         let contacts = ContactList::all_pairs(x.len());
@@ -883,7 +884,7 @@ pub(crate) mod tests {
         let plain = plain_projected_gradient(&lin, 1e-5);
         let apgd = iterations(&lin, &m, 1e-5, false);
         assert!(
-            10 * apgd <= plain,
+            10 * apgd <= plain && apgd <= 1000,
             "apgd {apgd}, the plain gradient {plain}"
         );
     }
@@ -892,13 +893,18 @@ pub(crate) mod tests {
     fn mprgp_needs_a_tenth_of_apgds_iterations_among_light_buds() {
         // The squeezed patch with its buds of a hundredth of a cell's mass: `mprgp`'s block
         // preconditioner takes the mass ratio out of the conditioning, `apgd`'s one step
-        // length cannot. Observed: 110 against 4077.
+        // length cannot. Observed: 110 against 4077. The bound of 130 also pins the expansion
+        // step `ᾱ = 1 / λ_max` (`λ_max` instead needs 148) and the metric `Σ a b / w` of the
+        // proportioning test (`Σ a b w`: 143).
         let (x, r, m) = crate::interior_point::tests::squeezed_patch();
         let contacts = ContactList::all_pairs(x.len());
         let lin = Linearised::new(&x, &r, &m, &contacts);
         let apgd = iterations(&lin, &m, 1e-5, false);
         let mprgp = iterations(&lin, &m, 1e-5, true);
-        assert!(10 * mprgp <= apgd, "mprgp {mprgp}, apgd {apgd}");
+        assert!(
+            10 * mprgp <= apgd && mprgp <= 130,
+            "mprgp {mprgp}, apgd {apgd}"
+        );
     }
 
     /// The passes over the pairs that `f` makes, counted where they are made.
