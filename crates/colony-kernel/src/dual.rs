@@ -943,17 +943,22 @@ pub(crate) mod tests {
         }
     }
 
+    /// Six discs in a row (every normal along `x`, so the linearisation is exact), some
+    /// overlapping and one apart, of masses 1 to 3.
+    pub(crate) fn row_of_discs() -> (Vec<DVec2>, Vec<f64>, Vec<f64>) {
+        let x = [0.0, 0.8, 1.7, 2.6, 3.6, 5.0]
+            .iter()
+            .map(|&x| DVec2::new(x, 0.0))
+            .collect();
+        (x, vec![0.5; 6], vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0])
+    }
+
     #[test]
     fn separations_already_applied_are_counted_by_both_solvers() {
         // A row of discs, where the linearisation is exact: pushed on past its answer by
         // separations `a`, then solved again from there with `a` applied, each solver returns
         // the first state's total separations, from `a` or from any other start.
-        let x0: Vec<DVec2> = [0.0, 0.8, 1.7, 2.6, 3.6, 5.0]
-            .iter()
-            .map(|&x| DVec2::new(x, 0.0))
-            .collect();
-        let r = vec![0.5; 6];
-        let m = vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0];
+        let (x0, r, m) = row_of_discs();
         let all = ContactList::all_pairs(6);
         let np = all.pairs.len();
         let tolerance = 1e-11;
@@ -978,11 +983,7 @@ pub(crate) mod tests {
             let other: Vec<f64> = (0..np).map(|p| 0.05 * (p % 3) as f64).collect();
             for start in [&a, &zero, &other] {
                 let mu1 = run(&lin1, &a, start, mprgp);
-                let far = mu0
-                    .iter()
-                    .zip(&mu1)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
+                let far = crate::interior_point::tests::largest_difference(&mu0, &mu1);
                 assert!(far < 1e-9, "mprgp {mprgp}, start {start:?}: {far}");
             }
         }

@@ -945,7 +945,7 @@ fn crossover<V: Vector>(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::dual::tests::passes_made;
+    use crate::dual::tests::{passes_made, row_of_discs};
     use crate::geometry::ContactList;
     use crate::math::DVec2;
     use crate::relaxation::{Method, RelaxParams, Relaxer, momentum};
@@ -966,7 +966,7 @@ pub(crate) mod tests {
     }
 
     /// The largest difference between two vectors of separations, entry by entry.
-    fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
+    pub(crate) fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
         a.iter()
             .zip(b)
             .map(|(p, q)| (p - q).abs())
@@ -1317,12 +1317,7 @@ pub(crate) mod tests {
     /// interior steps and the crossover) and warm (`apgd`'s start) alike.
     #[test]
     fn separations_already_applied_are_counted_in_the_displacement() {
-        let x0: Vec<DVec2> = [0.0, 0.8, 1.7, 2.6, 3.6, 5.0]
-            .iter()
-            .map(|&x| DVec2::new(x, 0.0))
-            .collect();
-        let r = vec![0.5; 6];
-        let m = vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0];
+        let (x0, r, m) = row_of_discs();
         let all = ContactList::all_pairs(6);
         let np = all.pairs.len();
         let tolerance = 1e-11;
