@@ -4,7 +4,7 @@
 mod common;
 
 use colony::cli::simulate::simulate;
-use colony::ecs::Simulation;
+use colony::ecs::{Contacts, Simulation};
 use colony::kernel::{DVec2, DVec3, Vector};
 use colony::scenario::{BudPattern, Detection, Scenario, Solver};
 use common::scenario;
@@ -55,6 +55,15 @@ fn max_grains_caps_budding_and_the_run_goes_on() {
     assert_eq!(trace.failure, None);
     assert_eq!(trace.rows.last().unwrap().grains, 20);
     assert_eq!(trace.rows.last().unwrap().time, s.time.t_end);
+    // Steps of two periods: each mother buds twice a step, and the cap falls between a
+    // mother's buds (3 grains after the first step, 9 due after the second).
+    s.time.dt = 2.0;
+    s.time.t_end = 6.0;
+    s.budding.as_mut().unwrap().max_grains = Some(6);
+    let trace = simulate(&s).unwrap();
+    assert_eq!(trace.failure, None);
+    let counts: Vec<_> = trace.rows.iter().map(|r| r.grains).collect();
+    assert_eq!(counts, [1, 3, 6, 6]);
 }
 
 #[test]
@@ -104,11 +113,19 @@ fn grid_and_all_pairs_give_the_same_colony() {
         while !sim.is_finished() {
             sim.step().unwrap();
         }
-        sim.grains()
+        let pairs = sim.world().resource::<Contacts>().0.pairs.len();
+        (sim.grains(), pairs)
     };
-    let (grid, all) = (run(Detection::Grid), run(Detection::AllPairs));
+    let ((grid, grid_pairs), (all, all_pairs)) = (run(Detection::Grid), run(Detection::AllPairs));
     assert!(grid.len() > 16);
     assert_eq!(grid.len(), all.len());
+    // Each scene builds the list it asked for: every pair, or the grid's few a grain.
+    let n = all.len();
+    assert_eq!(all_pairs, n * (n - 1) / 2);
+    assert!(
+        grid_pairs < all_pairs / 2,
+        "{grid_pairs} candidates for {n} grains"
+    );
     for (g, a) in grid.iter().zip(&all) {
         assert_eq!(
             (g.id, g.parent, g.generation, g.birth_time, g.radius, g.mass),
@@ -142,10 +159,22 @@ fn founder_bud_sites<V: Vector>(pattern: BudPattern) -> Vec<V> {
         sim.step().unwrap();
     }
     let grains = sim.grains();
-    let founder = grains[0].position;
-    grains
+    let (founder, radius) = (grains[0].position, grains[0].radius);
+    let buds: Vec<_> = grains
         .iter()
         .filter(|g| g.parent == Some(grains[0].id))
+        .collect();
+    // Each bud was born on the surface in the direction its own axis records.
+    for g in &buds {
+        let axis = g.bud_state.unwrap().axis.unwrap();
+        assert!(
+            (g.position - (founder + axis * radius)).length() < 1e-12,
+            "bud {} at {:?}, its axis {axis:?}",
+            g.id,
+            g.position
+        );
+    }
+    buds.iter()
         .map(|g| (g.position - founder).normalize_or_x())
         .collect()
 }
@@ -258,4 +287,113 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
         panic!("a velocity resumed into a scene without integration");
     };
     assert!(e.to_string().contains("grains[1] has a velocity"), "{e}");
+}
+
+/// The nutrient layer (issue #3, item 5), checked step by step against the rule computed here
+/// from the state each step starts from: the centre of mass, the edge (the farthest grain
+/// surface from it; a bud born on its mother's surface lies within her term, so the grains
+/// before the step give it) and, for each grain deeper than the layer, its growth law and its
+/// bud schedule delayed by the step; every other grain's as the budding rules leave them.
+#[test]
+fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
+    use colony::ecs::{Budding, GrainTable, Growth, Mass, Position, Radius};
+    use colony::scenario::NutrientSpec;
+    let mut s = scenario("colony_small_2d.json");
+    let layer = 1.2;
+    s.nutrients = Some(NutrientSpec {
+        growth_layer: layer,
+    });
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let (mut paused, mut growing) = (0, 0);
+    while !sim.is_finished() {
+        let w = sim.world();
+        let before: Vec<_> = w
+            .resource::<GrainTable>()
+            .entities
+            .iter()
+            .map(|&e| {
+                (
+                    e,
+                    w.get::<Position<DVec2>>(e).unwrap().0,
+                    w.get::<Radius>(e).unwrap().0,
+                    w.get::<Mass>(e).unwrap().0,
+                    w.get::<Growth>(e).map(|g| g.0),
+                    w.get::<Budding<DVec2>>(e).unwrap().next_time,
+                )
+            })
+            .collect();
+        let (mass, moment) = before
+            .iter()
+            .fold((0.0, DVec2::ZERO), |(m, p), g| (m + g.3, p + g.1 * g.3));
+        let centre = moment * (1.0 / mass);
+        let edge = before
+            .iter()
+            .map(|g| (g.1 - centre).length() + g.2)
+            .fold(0.0, f64::max);
+        let t0 = sim.clock().time;
+        sim.step().unwrap();
+        let (w, t1) = (sim.world(), sim.clock().time);
+        let dt = t1 - t0;
+        for &(e, x, _, _, law, next) in &before {
+            let depth = edge - (x - centre).length();
+            if (depth - layer).abs() < 1e-9 {
+                continue;
+            }
+            let deep = depth > layer;
+            let (law_after, next_after) = (
+                w.get::<Growth>(e).map(|g| g.0),
+                w.get::<Budding<DVec2>>(e).unwrap().next_time,
+            );
+            if let (Some(old), Some(new)) = (law, law_after) {
+                let pauses = deep && t0 < old.maturity_time();
+                let expected = if pauses {
+                    old.birth_time + dt
+                } else {
+                    old.birth_time
+                };
+                assert_eq!(new.birth_time, expected, "t = {t1}, deep {deep}");
+                if pauses {
+                    paused += 1;
+                } else if t0 < old.maturity_time() {
+                    growing += 1;
+                }
+            }
+            // A grain due this step buds first (its new schedule is the budding rules'), so
+            // only the others' schedules are checked.
+            if next > t1 {
+                let expected = if deep { next + dt } else { next };
+                assert_eq!(next_after, expected, "t = {t1}, deep {deep}");
+            }
+        }
+    }
+    assert!(
+        paused > 100 && growing > 100,
+        "paused {paused}, growing {growing}"
+    );
+    // The limited colony is smaller than the free one.
+    let free = simulate(&scenario("colony_small_2d.json")).unwrap();
+    let limited = sim.grains().len();
+    assert!(
+        limited < free.rows.last().unwrap().grains,
+        "{limited} grains with the layer"
+    );
+}
+
+/// A colony whose grains all start at radius 0 has no mass to find its centre by: the centre is
+/// then a grain's own position, so a lone founder lies on the edge and grows (and its centre
+/// stays within a layer wider than its radius).
+#[test]
+fn a_massless_founder_grows_under_the_growth_layer() {
+    let text = r#"{ "dimension": 2, "time": { "dt": 0.25, "t_end": 1.0 },
+        "grains": [ { "position": [3.0, 4.0], "radius": 0.0,
+                      "growth": { "mature_time": 1.0, "max_radius": 0.5 } } ],
+        "nutrients": { "growth_layer": 1.0 } }"#;
+    let s = Scenario::from_json(text, "massless.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    while !sim.is_finished() {
+        sim.step().unwrap();
+    }
+    let founder = &sim.grains()[0];
+    assert_eq!(founder.growth.unwrap().birth_time, 0.0);
+    assert_eq!(founder.radius, 0.5);
 }
