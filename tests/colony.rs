@@ -370,11 +370,10 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
         paused > 100 && growing > 100,
         "paused {paused}, growing {growing}"
     );
-    // The limited colony is smaller than the free one.
-    let free = simulate(&scenario("colony_small_2d.json")).unwrap();
+    // The limited colony is smaller than the free one (the budding rules alone, 64 grains).
     let limited = sim.grains().len();
     assert!(
-        limited < free.rows.last().unwrap().grains,
+        limited < *expected_counts(&s).last().unwrap(),
         "{limited} grains with the layer"
     );
 }
