@@ -5,6 +5,9 @@
 mod common;
 
 use colony::cli::simulate::{Trace, fitted_order, simulate};
+use colony::ecs::{SUBSTEP_FRACTION, Simulation, StepFailure};
+use colony::kernel::DVec2;
+use colony::kernel::forces::MAX_SUBSTEPS;
 use colony::scenario::{MassWeighting, Scenario};
 use common::{scenario, variant};
 
@@ -257,6 +260,35 @@ fn without_sub_steps_the_baseline_stops_at_the_stability_limit() {
 }
 
 #[test]
+fn sub_steps_stop_at_their_cap_and_the_step_fails_untouched() {
+    // `stiff_spring_substep.json` needs about 630 sub-steps at k = 1e9; at k = 1e15 the
+    // critical step is 10^3 times shorter and a step would need some 6e5, past the cap of 1e5.
+    let text = r#"{ "dimension": 2, "time": { "dt": 0.01, "t_end": 0.01 },
+        "grains": [ { "position": [0.0, 0.0], "radius": 1.0 },
+                    { "position": [1.9, 0.0], "radius": 1.0 } ],
+        "contact_force": { "model": "spring_dashpot", "stiffness": 1e15, "damping": 0.0,
+                           "substep": true } }"#;
+    let s = Scenario::from_json(text, "capped.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let before = sim.grains();
+    match sim.step() {
+        Err(StepFailure::Unstable {
+            step,
+            dt,
+            critical,
+            substep,
+            ..
+        }) => {
+            assert_eq!((step, substep), (1, true));
+            let needed = dt / (SUBSTEP_FRACTION * critical);
+            assert!(needed > MAX_SUBSTEPS as f64, "{needed} sub-steps");
+        }
+        other => panic!("past the sub-step cap: {other:?}"),
+    }
+    assert_eq!(sim.last_good_grains(), before);
+}
+
+#[test]
 fn spring_dashpot_with_the_implicit_step_has_no_overlap() {
     // Fig. 1(d).
     let s = scenario("paper_spring_dashpot_relaxed.json");
@@ -286,4 +318,41 @@ fn spheres_push_the_mother_less_than_discs() {
     assert!(d3 > d2, "3-D mother {d3} should move less than 2-D {d2}");
     assert!((e2 - (0.9 + 0.1 * std::f64::consts::FRAC_PI_4)).abs() < 1e-15);
     assert!((d2 - e2).abs() < 1.1e-4 && (d3 - e3).abs() < 1.1e-4);
+}
+
+#[test]
+fn each_steps_induced_velocity_is_its_pair_projection_over_dt() {
+    // With end-of-step weighting a step that grows the bud from R₀ to R₁ (touching at R₀)
+    // moves the mother by -w(R₁)(R₁ - R₀) and the bud by (1 - w(R₁))(R₁ - R₀) (seed Eqs. 9–11,
+    // docs/closed_form.md), so the step's induced velocities are those moves over dt; the
+    // tolerance left at either end of the step bounds the difference by 2 tol / dt.
+    for file in ["paper_two_grains.json", "paper_two_spheres_3d.json"] {
+        let s = scenario(file);
+        let case = s.two_grain_case().unwrap();
+        let (dt, tol) = (s.time.dt, s.relaxation.as_ref().unwrap().tolerance);
+        let t = run(&s);
+        let mut growing = 0;
+        for pair in t.rows.windows(2) {
+            let (before, after) = (&pair[0].tracked, &pair[1].tracked);
+            let grown = after[case.bud].radius - before[case.bud].radius;
+            growing += usize::from(grown > 0.0);
+            let w = case.reference.bud_share(after[case.bud].radius);
+            let along = |speed: f64| case.axis.iter().map(|a| a * speed).collect::<Vec<f64>>();
+            let moves = [
+                ("mother", case.mother, along(-w * grown / dt)),
+                ("bud", case.bud, along((1.0 - w) * grown / dt)),
+            ];
+            for (name, k, want) in moves {
+                let off = dist(&after[k].induced_velocity, &want);
+                assert!(
+                    off <= 2.0 * tol / dt,
+                    "{file}: {name}'s induced velocity {:?} against {want:?} at t = {}",
+                    after[k].induced_velocity,
+                    pair[1].time
+                );
+            }
+        }
+        // The bud grows for a quarter of the run: 250 of its 1000 steps.
+        assert_eq!(growing, 250, "{file}");
+    }
 }
