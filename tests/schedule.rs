@@ -119,3 +119,40 @@ fn the_plan_lists_exactly_what_the_world_holds() {
         }
     }
 }
+
+#[test]
+fn a_scene_with_velocities_and_no_force_drifts_in_free_flight() {
+    // Two grains apart, moving: no contact, so no relaxation moves them, and the drift is
+    // x = x₀ + v t. Every value is dyadic, so each step's `x += v dt` is exact.
+    let text = r#"{ "dimension": 2, "time": { "dt": 0.125, "t_end": 1.0 },
+        "grains": [ { "position": [0.0, 0.0], "radius": 0.5, "velocity": [1.0, 0.5] },
+                    { "position": [-8.0, 4.0], "radius": 0.25, "velocity": [-0.25, 2.0] } ] }"#;
+    let s = colony::scenario::Scenario::from_json(text, "drift.json").unwrap();
+    let plan = Plan::for_scenario(&s);
+    assert_eq!(systems(&plan, StepSystems::Integrate), ["drift_grains"]);
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let start = sim.grains();
+    let momentum = start
+        .iter()
+        .fold(DVec2::ZERO, |p, g| p + g.velocity * g.mass);
+    assert!(momentum.x != 0.0 && momentum.y != 0.0);
+    while !sim.is_finished() {
+        sim.step().unwrap();
+        let t = sim.clock().time;
+        for (g, g0) in sim.grains().iter().zip(&start) {
+            assert_eq!(
+                g.position,
+                g0.position + g0.velocity * t,
+                "grain {} at t = {t}",
+                g.id
+            );
+            assert_eq!(g.velocity, g0.velocity);
+        }
+        assert!(
+            (sim.stats().momentum - momentum).length() <= 1e-15 * momentum.length(),
+            "momentum {} against {momentum}",
+            sim.stats().momentum
+        );
+    }
+    assert_eq!(sim.clock().step, 8);
+}
