@@ -4,7 +4,7 @@
 mod common;
 
 use colony::cli::simulate::simulate;
-use colony::ecs::{Contacts, Simulation};
+use colony::ecs::{ContactBuild, Contacts, GrainState, Simulation, StepFailure};
 use colony::kernel::{DVec2, DVec3, Vector};
 use colony::scenario::{BudPattern, Detection, Scenario, Solver};
 use common::scenario;
@@ -395,4 +395,129 @@ fn a_massless_founder_grows_under_the_growth_layer() {
     let founder = &sim.grains()[0];
     assert_eq!(founder.growth.unwrap().birth_time, 0.0);
     assert_eq!(founder.radius, 0.5);
+}
+
+/// What one step of a scene did: its result, the grains after it, the grid's builds so far
+/// and the step's relaxation iterations.
+struct OneStep {
+    result: Result<(), StepFailure>,
+    grains: Vec<GrainState<DVec2>>,
+    builds: u64,
+    iterations: u32,
+}
+
+fn step_once(s: &Scenario) -> OneStep {
+    let mut sim = Simulation::<DVec2>::new(s).unwrap();
+    let result = sim.step();
+    OneStep {
+        result,
+        grains: sim.grains(),
+        builds: sim.world().resource::<ContactBuild<DVec2>>().rebuilds,
+        iterations: sim.relaxation_stats().iterations,
+    }
+}
+
+#[test]
+fn fire_stops_at_the_next_grain_instead_of_passing_through_it() {
+    // A small grain deep inside a big one is pushed 0.59 along +x; a second small grain sits
+    // across its path, 0.3 apart, beyond the 0.25 skin, so the pair is not a candidate at the
+    // start. `fire` stops once a grain has used up the list's allowance and the list is rebuilt,
+    // so the pair takes part before the grains meet: the second grain is pushed ahead. Without
+    // the allowance the first grain would cross the other's centre before the rebuild that ends
+    // the step, and the rebuilt pair would push it out on the far side.
+    let text = r#"{ "dimension": 2, "time": { "dt": 1.0, "t_end": 1.0 },
+        "grains": [ { "position": [0.0, 0.0], "radius": 1.0 },
+                    { "position": [0.5, 0.0], "radius": 0.1 },
+                    { "position": [1.0, 0.0], "radius": 0.1 } ],
+        "relaxation": { "solver": "fire", "tolerance": 1e-6 },
+        "contacts": { "detection": "grid", "skin": 0.25 } }"#;
+    let s = Scenario::from_json(text, "tunnel.json").unwrap();
+    let run = step_once(&s);
+    run.result.unwrap();
+    assert!(run.builds >= 2, "{} builds", run.builds);
+    let g = &run.grains;
+    let x = |k: usize| g[k].position.x;
+    assert!(
+        x(0) < x(1) && x(1) < x(2),
+        "order along x: {:?}",
+        [x(0), x(1), x(2)]
+    );
+    for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+        let gap = (g[i].position - g[j].position).length() - g[i].radius - g[j].radius;
+        assert!(gap >= -1e-6, "grains {i} and {j} overlap by {}", -gap);
+    }
+}
+
+#[test]
+fn the_sweep_cap_counts_over_the_whole_step_rebuilds_included() {
+    // The dense packing takes its `fire` relaxation over several candidate lists, rebuilt as
+    // grains use up the skin, 125 iterations in all (tests/stress.rs). A cap below that stops
+    // the step, however few of the iterations each list's call took.
+    let mut s = Scenario::load(&common::repo("scenarios/stress/dense_packing.json")).unwrap();
+    let free = step_once(&s);
+    free.result.unwrap();
+    assert!(free.builds >= 3, "{} builds", free.builds);
+    let need = free.iterations;
+    let cap = need - need / 4;
+    s.relaxation.as_mut().unwrap().max_iterations = cap;
+    match step_once(&s).result {
+        Err(StepFailure::NotConverged { iterations, .. }) => {
+            assert!(
+                iterations <= cap,
+                "{iterations} iterations against a cap of {cap}"
+            );
+        }
+        other => panic!("with a cap of {cap} below the {need} needed: {other:?}"),
+    }
+}
+
+#[test]
+fn the_relaxation_audit_counts_every_step_and_times_itself() {
+    // `pgs` lands off the least-displacement state in a growing colony (docs/accuracy.md),
+    // `mprgp` within its tolerance of it; the audit measures by how much against `mprgp` solved
+    // from scratch to a tighter tolerance, once a step, and keeps its own wall time apart so that
+    // a study can leave it out of the run's.
+    let audited = |solver| {
+        let mut s = scenario("colony_small_2d.json");
+        s.time.t_end = 3.0;
+        s.relaxation.as_mut().unwrap().solver = solver;
+        let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+        sim.enable_relaxation_audit(1e-9);
+        let clock = std::time::Instant::now();
+        while !sim.is_finished() {
+            sim.step().unwrap();
+        }
+        let wall = clock.elapsed().as_secs_f64();
+        let audit = sim.relaxation_audit().unwrap();
+        assert_eq!(audit.steps, s.steps(), "{solver:?}");
+        assert_eq!(audit.unconverged, 0, "{solver:?}");
+        assert!(
+            audit.seconds > 0.0 && audit.seconds < wall,
+            "{solver:?}: {} s of {wall} s",
+            audit.seconds
+        );
+        audit.max_distance / s.relaxation.unwrap().tolerance
+    };
+    let (pgs, mprgp) = (audited(Solver::Pgs), audited(Solver::Mprgp));
+    assert!(pgs > 10.0, "pgs: {pgs} tolerances from least displacement");
+    assert!(
+        mprgp < 20.0,
+        "mprgp: {mprgp} tolerances from least displacement"
+    );
+}
+
+#[test]
+fn a_scene_without_mass_reports_its_centre_of_mass_at_the_origin() {
+    // A grain of radius 0 that never grows has no mass: no centre of mass is defined, and the
+    // fallback `StepStats::centre_of_mass` documents, the origin, keeps the invariants finite.
+    let text = r#"{ "dimension": 2, "time": { "dt": 0.5, "t_end": 1.0 },
+        "grains": [ { "position": [3.0, 4.0], "radius": 0.0 } ] }"#;
+    let s = Scenario::from_json(text, "massless.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    while !sim.is_finished() {
+        sim.step().unwrap();
+        let stats = sim.stats();
+        assert_eq!((stats.grains, stats.mass), (1, 0.0));
+        assert_eq!(stats.centre_of_mass, DVec2::ZERO);
+    }
 }

@@ -337,7 +337,7 @@ pub struct StepStats<V: Vector> {
     pub grains: usize,
     /// Total mass.
     pub mass: f64,
-    /// Centre of mass.
+    /// Centre of mass (the origin for grains without mass).
     pub centre_of_mass: V,
     /// Total momentum: induced (`Σ RelaxationMass × InducedVelocity`) plus integrated
     /// (`Σ Mass × Velocity`).
