@@ -373,7 +373,7 @@ fn plan_prints_stages_and_detection() {
     );
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("2. Bud             bud_grains"), "{text}");
+    assert!(text.contains("3. Bud             bud_grains"), "{text}");
     assert!(
         text.contains("contact detection: uniform cell grid"),
         "{text}"

@@ -291,12 +291,12 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
 
 /// The nutrient layer (issue #3, item 5), checked step by step against the rule computed here
 /// from the state each step starts from: the centre of mass, the edge (the farthest grain
-/// surface from it; a bud born on its mother's surface lies within her term, so the grains
-/// before the step give it) and, for each grain deeper than the layer, its growth law and its
-/// bud schedule delayed by the step; every other grain's as the budding rules leave them.
+/// surface from it) and, for each grain deeper than the layer, its growth law and its bud
+/// schedule delayed by the step, and no bud from it, even on the step its bud falls due; every
+/// other grain's as the budding rules leave them, and every bud born in the step unpaused.
 #[test]
 fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
-    use colony::ecs::{Budding, GrainTable, Growth, Mass, Position, Radius};
+    use colony::ecs::{Budding, GrainId, GrainTable, Growth, Lineage, Mass, Position, Radius};
     use colony::scenario::NutrientSpec;
     let mut s = scenario("colony_small_2d.json");
     let layer = 1.2;
@@ -304,7 +304,7 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
         growth_layer: layer,
     });
     let mut sim = Simulation::<DVec2>::new(&s).unwrap();
-    let (mut paused, mut growing) = (0, 0);
+    let (mut paused, mut growing, mut born) = (0, 0, 0);
     while !sim.is_finished() {
         let w = sim.world();
         let before: Vec<_> = w
@@ -319,6 +319,7 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
                     w.get::<Mass>(e).unwrap().0,
                     w.get::<Growth>(e).map(|g| g.0),
                     w.get::<Budding<DVec2>>(e).unwrap().next_time,
+                    w.get::<GrainId>(e).unwrap().0,
                 )
             })
             .collect();
@@ -334,7 +335,9 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
         sim.step().unwrap();
         let (w, t1) = (sim.world(), sim.clock().time);
         let dt = t1 - t0;
-        for &(e, x, _, _, law, next) in &before {
+        let table = &w.resource::<GrainTable>().entities;
+        let mut deep_ids = Vec::new();
+        for &(e, x, _, _, law, next, id) in &before {
             let depth = edge - (x - centre).length();
             if (depth - layer).abs() < 1e-9 {
                 continue;
@@ -358,14 +361,26 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
                     growing += 1;
                 }
             }
-            // A grain due this step buds first (its new schedule is the budding rules'), so
-            // only the others' schedules are checked.
-            if next > t1 {
-                let expected = if deep { next + dt } else { next };
-                assert_eq!(next_after, expected, "t = {t1}, deep {deep}");
+            if deep {
+                // Paused before the buds are spawned: a bud due this step waits too.
+                assert_eq!(next_after, next + dt, "t = {t1}, grain {id} is deep");
+                deep_ids.push(id);
+            } else if next > t1 {
+                assert_eq!(next_after, next, "t = {t1}, grain {id}");
             }
         }
+        for &e in &table[before.len()..] {
+            let parent = w.get::<Lineage>(e).unwrap().parent().unwrap();
+            assert!(
+                !deep_ids.contains(&parent),
+                "t = {t1}: grain {parent}, deeper than the layer, budded"
+            );
+            // Born at the step's end, a bud has not grown yet, so nothing of it is paused.
+            assert_eq!(w.get::<Growth>(e).unwrap().0.birth_time, t1);
+            born += 1;
+        }
     }
+    assert!(born > 0);
     assert!(
         paused > 100 && growing > 100,
         "paused {paused}, growing {growing}"
@@ -376,6 +391,50 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
         limited < *expected_counts(&s).last().unwrap(),
         "{limited} grains with the layer"
     );
+}
+
+/// A grain deep in the colony on the step its bud falls due does not bud: the layer is judged
+/// before the buds are spawned. Seven founders in a hexagon, mature from the start and due at
+/// 0.25 (the delay), stepped once to it: each of the six outer grains, its centre a radius
+/// (0.5) from the edge, buds; the centre grain, 1.5 from it, waits a step.
+#[test]
+fn a_grain_deeper_than_the_layer_does_not_bud_on_its_due_step() {
+    let ring = (0..6).map(|k| {
+        let a = std::f64::consts::FRAC_PI_3 * f64::from(k);
+        format!(
+            r#"{{ "position": [{}, {}], "radius": 0.5 }}"#,
+            a.cos(),
+            a.sin()
+        )
+    });
+    let grains = std::iter::once(r#"{ "position": [0.0, 0.0], "radius": 0.5 }"#.to_string())
+        .chain(ring)
+        .collect::<Vec<_>>()
+        .join(", ");
+    let text = format!(
+        r#"{{ "dimension": 2, "seed": 7, "time": {{ "dt": 0.25, "t_end": 0.25 }},
+        "grains": [ {grains} ],
+        "budding": {{ "period": 1.0, "delay": 0.25, "pattern": "random",
+                     "daughter": {{ "mature_time": 0.75, "max_radius": 0.5 }} }},
+        "relaxation": {{ "tolerance": 5e-7 }},
+        "nutrients": {{ "growth_layer": 0.6 }} }}"#
+    );
+    let s = Scenario::from_json(&text, "hexagon.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let due = |sim: &Simulation<DVec2>| {
+        let w = sim.world();
+        let centre = w.resource::<colony::ecs::GrainTable>().entities[0];
+        w.get::<colony::ecs::Budding<DVec2>>(centre)
+            .unwrap()
+            .next_time
+    };
+    assert_eq!(due(&sim), 0.25);
+    sim.step().unwrap();
+    let grains = sim.grains();
+    let mothers: Vec<u64> = grains.iter().filter_map(|g| g.parent).collect();
+    assert_eq!(mothers, [1, 2, 3, 4, 5, 6], "the buds' mothers");
+    assert_eq!(due(&sim), 0.25 + s.time.dt);
+    assert_eq!(grains[0].bud_state.unwrap().buds, 0);
 }
 
 /// A colony whose grains all start at radius 0 has no mass to find its centre by: the centre is

@@ -70,6 +70,12 @@ fn integration_does_not_run_when_relaxation_fails() {
 fn a_colony_scene_schedules_budding_and_the_grid() {
     let plan = Plan::for_scenario(&scenario("colony_small_2d.json"));
     assert_eq!(systems(&plan, StepSystems::Bud), ["bud_grains"]);
+    assert!(systems(&plan, StepSystems::Limit).is_empty());
+    let mut fed = scenario("colony_small_2d.json");
+    fed.nutrients = Some(colony::scenario::NutrientSpec { growth_layer: 1.0 });
+    let fed = Plan::for_scenario(&fed);
+    assert_eq!(systems(&fed, StepSystems::Limit), ["limit_growth"]);
+    assert_eq!(systems(&fed, StepSystems::Grow), ["grow_grains"]);
     assert!(systems(&plan, StepSystems::DetectContacts)[0].contains("grid"));
     assert!(plan.components().contains(&"Budding"));
     assert!(plan.resources().contains(&"BuddingParams"));

@@ -13,6 +13,9 @@ use crate::systems::*;
 pub enum StepSystems {
     /// Advances the clock and snapshots the state the step starts from.
     Clock,
+    /// The nutrient layer: pauses the growth law and the bud schedule of every grain deeper than
+    /// the growth layer, judged from the state the step starts from and before any bud is due.
+    Limit,
     /// Spawns buds on mature grains (through `Commands`, applied before growth).
     Bud,
     /// Sets radii and masses from the growth law at the step's end.
@@ -29,8 +32,9 @@ pub enum StepSystems {
 
 impl StepSystems {
     /// Every stage, in execution order.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 8] = [
         Self::Clock,
+        Self::Limit,
         Self::Bud,
         Self::Grow,
         Self::DetectContacts,
@@ -115,17 +119,13 @@ impl Plan {
             .map(|&stage| {
                 let systems: Vec<&'static str> = match stage {
                     StepSystems::Clock => vec!["advance_clock"],
+                    StepSystems::Limit => self
+                        .nutrients
+                        .then_some("limit_growth")
+                        .into_iter()
+                        .collect(),
                     StepSystems::Bud => self.budding.then_some("bud_grains").into_iter().collect(),
-                    StepSystems::Grow => {
-                        let mut v = Vec::new();
-                        if self.nutrients {
-                            v.push("limit_growth");
-                        }
-                        if self.growth {
-                            v.push("grow_grains");
-                        }
-                        v
-                    }
+                    StepSystems::Grow => self.growth.then_some("grow_grains").into_iter().collect(),
                     StepSystems::DetectContacts => vec![if self.grid {
                         "detect_contacts (cell grid with skin)"
                     } else {
@@ -258,6 +258,7 @@ impl Plan {
         schedule.configure_sets(
             (
                 StepSystems::Clock,
+                StepSystems::Limit,
                 StepSystems::Bud,
                 StepSystems::Grow,
                 StepSystems::DetectContacts,
@@ -276,11 +277,7 @@ impl Plan {
             schedule.add_systems(bud_grains::<V>.in_set(StepSystems::Bud));
         }
         if self.nutrients {
-            schedule.add_systems(
-                limit_growth::<V>
-                    .in_set(StepSystems::Grow)
-                    .before(grow_grains::<V>),
-            );
+            schedule.add_systems(limit_growth::<V>.in_set(StepSystems::Limit));
         }
         if self.growth {
             schedule.add_systems(grow_grains::<V>.in_set(StepSystems::Grow));
