@@ -527,6 +527,11 @@ fn every_check_names_its_path_and_its_problem() {
             "positive",
         ),
         (
+            "nutrients.growth_layer",
+            |s| s.nutrients.as_mut().unwrap().growth_layer = 0.499,
+            "thinner than the smallest grain radius 0.5",
+        ),
+        (
             "grains[0].bud_state.last_site",
             |s| bud_state(s).last_site = Some(vec![1.0]),
             "found 1",
@@ -599,6 +604,9 @@ fn values_on_the_accepted_side_of_each_bound_pass() {
         }),
         ("a factor just above 0", |s| relaxation(s).factor = 1e-300),
         ("one sweep", |s| relaxation(s).max_iterations = 1),
+        ("a growth layer as thin as the smallest radius", |s| {
+            s.nutrients.as_mut().unwrap().growth_layer = 0.5
+        }),
         ("no damping", |s| force(s).damping = 0.0),
         ("no delay", |s| budding(s).delay = 0.0),
         ("buds that jump to their size", |s| {

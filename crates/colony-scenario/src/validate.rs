@@ -355,6 +355,22 @@ impl Scenario {
                     ),
                 );
             }
+            // The edge is the farthest grain surface from the centre of mass, so every grain's
+            // centre lies at least its own radius inside it: a layer thinner than every radius
+            // pauses every grain, and paused grains keep their radii, so the pause never ends.
+            if let Some(smallest) = self.grains.iter().map(|g| g.radius).reduce(f64::min)
+                && smallest > n.growth_layer
+            {
+                return fail(
+                    "nutrients.growth_layer",
+                    format!(
+                        "the growth layer {} is thinner than the smallest grain radius {smallest}: \
+                         a grain's centre lies at least its radius inside the colony's edge, so \
+                         no grain would ever grow or bud",
+                        n.growth_layer
+                    ),
+                );
+            }
         }
         for (k, g) in self.grains.iter().enumerate() {
             if let Some(state) = &g.bud_state {
