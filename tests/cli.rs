@@ -45,6 +45,8 @@ fn run_writes_every_output_with_the_documented_fields() {
     // The default solver (pgs) warm-starts from the last step: steady growth needs almost no
     // sweeps (tests/paper_two_grains.rs pins the counts of each solver).
     assert!(s["relaxation_iterations"].as_u64().unwrap() <= 250);
+    // Nothing integrates in the paper scene.
+    assert!(s["integration_substeps"].is_null());
     assert!(s["wall_time_s"].as_f64().unwrap() >= 0.0);
     assert!(s["max_overlap"].as_f64().unwrap() <= 1e-10);
     let com = s["com"][0].as_f64().unwrap();

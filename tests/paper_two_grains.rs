@@ -288,6 +288,36 @@ fn sub_steps_stop_at_their_cap_and_the_step_fails_untouched() {
     assert_eq!(sim.last_good_grains(), before);
 }
 
+/// The sub-steps over a run, in closed form. The stiff bounce (k = 1e9, two unit discs of mass
+/// π, so μ = π/2) is in contact during its first step only: its half period π √(μ/k) = 1.2e-4 is
+/// a hundredth of dt, and the discs leave it apart. That step takes ⌈dt / (f · 2 √(μ/k))⌉
+/// sub-steps (f = [`SUBSTEP_FRACTION`]) and each of the other 99 steps one. A run resumed from a
+/// checkpoint halfway keeps the count.
+#[test]
+fn the_sub_step_count_is_the_bounces_closed_form_and_a_resume_keeps_it() {
+    let s = scenario("stress/stiff_spring_substep.json");
+    let force = s.contact_force.as_ref().unwrap();
+    let mu = std::f64::consts::FRAC_PI_2;
+    let first = (s.time.dt / (SUBSTEP_FRACTION * 2.0 * (mu / force.stiffness).sqrt())).ceil();
+    let expected = first as u64 + s.steps() - 1;
+    let total = |sim: &Simulation<DVec2>| sim.integration_stats().unwrap().total_substeps;
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    for _ in 0..s.steps() / 2 {
+        sim.step().unwrap();
+    }
+    let mut resumed = Simulation::<DVec2>::resume(&sim.checkpoint(&s, 0)).unwrap();
+    for sim in [&mut sim, &mut resumed] {
+        while !sim.is_finished() {
+            sim.step().unwrap();
+        }
+    }
+    assert_eq!(total(&sim), expected, "{first} sub-steps in the first step");
+    assert_eq!(total(&resumed), expected);
+    // A scene without a contact force integrates nothing and counts nothing.
+    let paper = Simulation::<DVec2>::new(&scenario("paper_two_grains.json")).unwrap();
+    assert!(paper.integration_stats().is_none());
+}
+
 #[test]
 fn spring_dashpot_with_the_implicit_step_has_no_overlap() {
     // Fig. 1(d).

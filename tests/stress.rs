@@ -282,6 +282,9 @@ fn check(name: &str, s: &Value, grains: &[Value]) {
                 .sum();
             assert!((e / 5e6 - 1.0).abs() < 0.05, "energy {e}");
             assert!(x(1, 0) - x(0, 0) > 2.0, "still in contact");
+            // 631 sub-steps in the contact step, one in each of the other 99
+            // (tests/paper_two_grains.rs derives the count).
+            assert_eq!(s["integration_substeps"], 730);
         }
         other => panic!("{other}: no expected outcome"),
     }

@@ -52,6 +52,10 @@ pub struct Summary {
     pub com: Vec<f64>,
     /// Relaxation sweeps over the whole run.
     pub relaxation_iterations: u64,
+    /// Sub-steps of the explicit integration over the whole run (one a step unless the step is
+    /// past the stability limit and `contact_force.substep` is on); `None` (written as `null`) in
+    /// a scene without a contact force.
+    pub integration_substeps: Option<u64>,
     /// The failure, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -368,6 +372,7 @@ fn drive<V: Vector>(
         momentum: stats.momentum.to_vec(),
         com: stats.centre_of_mass.to_vec(),
         relaxation_iterations: sim.relaxation_stats().total_iterations,
+        integration_substeps: sim.integration_stats().map(|s| s.total_substeps),
         error: failure.as_ref().map(ToString::to_string),
     };
     if failure.is_some() {

@@ -97,6 +97,10 @@ pub struct Checkpoint {
     pub next_id: u64,
     /// Relaxation sweeps so far.
     pub total_iterations: u64,
+    /// Sub-steps of the explicit integration so far (0 in a scene without a contact force, and
+    /// in checkpoints written before it was recorded).
+    #[serde(default)]
+    pub total_substeps: u64,
     /// Grains, in id order.
     pub grains: Vec<GrainRecord>,
     /// The relaxation's pairs and their accumulated separations.
@@ -275,6 +279,9 @@ impl<V: Vector> Simulation<V> {
             previous: clock.previous,
             next_id: w.resource::<NextGrainId>().0,
             total_iterations: w.resource::<RelaxationStats>().total_iterations,
+            total_substeps: w
+                .get_resource::<IntegrationStats>()
+                .map_or(0, |s| s.total_substeps),
             grains,
             warm_start: (pairs.to_vec(), mu.to_vec()),
             contact_build,
@@ -382,6 +389,9 @@ impl<V: Vector> Simulation<V> {
         };
         world.resource_mut::<NextGrainId>().0 = cp.next_id;
         world.resource_mut::<RelaxationStats>().total_iterations = cp.total_iterations;
+        if let Some(mut stats) = world.get_resource_mut::<IntegrationStats>() {
+            stats.total_substeps = cp.total_substeps;
+        }
         let (pairs, mu) = cp.warm_start.clone();
         if pairs.len() != mu.len() {
             return Err(SetupError(format!(

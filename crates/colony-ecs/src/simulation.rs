@@ -519,6 +519,12 @@ impl<V: Vector> Simulation<V> {
         *self.world.resource::<RelaxationStats>()
     }
 
+    /// The explicit integration's statistics; `None` in a scene without a contact force.
+    #[must_use]
+    pub fn integration_stats(&self) -> Option<IntegrationStats> {
+        self.world.get_resource::<IntegrationStats>().copied()
+    }
+
     /// Every grain, in id order.
     #[must_use]
     pub fn grains(&self) -> Vec<GrainState<V>> {
