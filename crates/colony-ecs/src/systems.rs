@@ -5,8 +5,8 @@
 use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
 use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap, spatial_order};
-use colony_kernel::growth::GrowthLaw;
-use colony_kernel::{Vector, ball_mass};
+use colony_kernel::growth::{GrowthLaw, GrowthLayer};
+use colony_kernel::{Vector, ball_mass, mass_and_centre};
 use colony_scenario::MassWeighting;
 
 use colony_kernel::relaxation::{Method, RelaxParams, Relaxer, mass_weighted_rms_distance};
@@ -156,30 +156,26 @@ pub fn limit_growth<V: Vector>(
     )>,
 ) {
     let dt = clock.dt();
-    let (mut mass, mut moment) = (0.0, V::ZERO);
-    let mut any = V::ZERO;
-    for &e in &table.entities {
-        let (x, _, m, _, _) = grains.get(e).expect("table entities are grains");
-        mass += m.0;
-        moment += x.0 * m.0;
-        any = x.0;
-    }
-    let centre = if mass > 0.0 {
-        moment * (1.0 / mass)
-    } else {
-        any
-    };
-    let edge = table
-        .entities
-        .iter()
-        .map(|&e| {
-            let (x, r, ..) = grains.get(e).expect("table entities are grains");
-            (x.0 - centre).length() + r.0
-        })
-        .fold(0.0, f64::max);
+    let grain = |e| grains.get(e).expect("table entities are grains");
+    let (_, centre) = mass_and_centre(table.entities.iter().map(|&e| {
+        let (x, _, m, ..) = grain(e);
+        (x.0, m.0)
+    }));
+    // Without mass, a grain's own position: a massless founder lies on the edge and grows.
+    let centre = centre
+        .or_else(|| table.entities.last().map(|&e| grain(e).0.0))
+        .unwrap_or(V::ZERO);
+    let layer = GrowthLayer::new(
+        centre,
+        params.growth_layer,
+        table.entities.iter().map(|&e| {
+            let (x, r, ..) = grain(e);
+            (x.0, r.0)
+        }),
+    );
     for (k, &e) in table.entities.iter().enumerate() {
         let (x, _, _, growth, budding) = grains.get_mut(e).expect("table entities are grains");
-        if edge - (x.0 - centre).length() <= params.growth_layer {
+        if !layer.is_deep(x.0) {
             continue;
         }
         if let Some(mut g) = growth
@@ -623,18 +619,15 @@ pub fn measure_stats<V: Vector>(
     let b = buffers;
     b.positions.clear();
     b.radii.clear();
-    let (mut mass, mut first_moment, mut momentum) = (0.0, V::ZERO, V::ZERO);
-    for &e in &table.entities {
-        let (x, v, u, _, m, w) = grains.get(e).expect("table entities are grains");
-        mass += m.0;
-        first_moment += x.0 * m.0;
-        momentum += v.map_or(V::ZERO, |v| v.0) * m.0 + u.0 * w.0;
-    }
-    let centre_of_mass = if mass > 0.0 {
-        first_moment * (1.0 / mass)
-    } else {
-        V::ZERO
-    };
+    let grain = |e| grains.get(e).expect("table entities are grains");
+    let (mass, centre) = mass_and_centre(table.entities.iter().map(|&e| {
+        let (x, _, _, _, m, _) = grain(e);
+        (x.0, m.0)
+    }));
+    let momentum = table.entities.iter().fold(V::ZERO, |p, &e| {
+        let (_, v, u, _, m, w) = grain(e);
+        p + (v.map_or(V::ZERO, |v| v.0) * m.0 + u.0 * w.0)
+    });
     for e in order.entities(table) {
         let (x, _, _, r, _, _) = grains.get(e).expect("table entities are grains");
         b.positions.push(x.0);
@@ -644,7 +637,7 @@ pub fn measure_stats<V: Vector>(
     StepStats {
         grains: table.entities.len(),
         mass,
-        centre_of_mass,
+        centre_of_mass: centre.unwrap_or(V::ZERO),
         momentum,
         max_overlap,
     }

@@ -3,6 +3,8 @@
 //! The seed's own program accumulates `R += Ṙ·dt` and so overshoots `R_max` by up to one step's
 //! growth; here the radius is a function of time, clamped, and never exceeds `max_radius`.
 
+use crate::math::Vector;
+
 /// Linear growth from `initial_radius` at `birth_time` to `max_radius` over `mature_time`.
 ///
 /// `R(t) = R₀` for `t < birth_time`, `R₀ + (R_max − R₀)(t − t⁺)/T⁺` while growing, `R_max` after
@@ -55,6 +57,41 @@ impl GrowthLaw {
     #[must_use]
     pub fn maturity_time(&self) -> f64 {
         self.birth_time + self.mature_time
+    }
+}
+
+/// The nutrient layer (issue #3, item 5): only grains whose centre lies within `thickness` of the
+/// colony's edge grow and bud. The edge is the farthest grain surface from the colony's centre,
+/// so a grain's centre lies at least its own radius inside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GrowthLayer<V> {
+    /// The colony's centre (of mass).
+    pub centre: V,
+    /// The farthest distance of a grain's surface from `centre`.
+    pub edge: f64,
+    /// How far inside the edge a grain's centre may lie and still grow.
+    pub thickness: f64,
+}
+
+impl<V: Vector> GrowthLayer<V> {
+    /// The layer of `thickness` for grains given as `(position, radius)`, about `centre`.
+    #[must_use]
+    pub fn new(centre: V, thickness: f64, grains: impl IntoIterator<Item = (V, f64)>) -> Self {
+        let edge = grains
+            .into_iter()
+            .map(|(x, r)| (x - centre).length() + r)
+            .fold(0.0, f64::max);
+        Self {
+            centre,
+            edge,
+            thickness,
+        }
+    }
+
+    /// Whether a grain centred at `x` lies deeper than the layer, and so pauses.
+    #[must_use]
+    pub fn is_deep(&self, x: V) -> bool {
+        self.edge - (x - self.centre).length() > self.thickness
     }
 }
 
@@ -148,5 +185,28 @@ mod tests {
         assert!((late.rate() - 1.6).abs() < 1e-15);
         assert_eq!(late.maturity_time(), 2.5);
         assert!((late.radius_at(2.25) - 0.6).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_lone_grain_lies_its_radius_inside_the_edge() {
+        use crate::math::DVec2;
+        let at = DVec2::new(3.0, 4.0);
+        let layer = |thickness| GrowthLayer::new(at, thickness, [(at, 0.5)]);
+        assert_eq!(layer(0.5).edge, 0.5);
+        assert!(!layer(0.5).is_deep(at));
+        assert!(layer(0.499).is_deep(at));
+    }
+
+    #[test]
+    fn the_centre_of_a_hexagon_is_deep_and_its_ring_is_not() {
+        use crate::math::DVec2;
+        let ring: Vec<DVec2> = (0..6)
+            .map(|k| DVec2::from_angle(std::f64::consts::FRAC_PI_3 * f64::from(k)))
+            .collect();
+        let grains = std::iter::once(DVec2::ZERO).chain(ring.iter().copied());
+        let layer = GrowthLayer::new(DVec2::ZERO, 0.6, grains.map(|x| (x, 0.5)));
+        assert!((layer.edge - 1.5).abs() < 1e-15);
+        assert!(layer.is_deep(DVec2::ZERO));
+        assert!(ring.iter().all(|&x| !layer.is_deep(x)));
     }
 }

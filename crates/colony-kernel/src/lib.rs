@@ -7,7 +7,7 @@
 //! | module | owns |
 //! |---|---|
 //! | [`math`] | the vector types and the [`math::Vector`] trait every kernel is generic over |
-//! | [`growth`] | the growth law (seed Eq. 5) |
+//! | [`growth`] | the growth law (seed Eq. 5) and the nutrient layer that pauses it |
 //! | [`geometry`] | overlap, normals, contact detection, the per-grain incidence table |
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
 //! | [`dual`] | the least-displacement problem linearised, and its accelerated solvers |
@@ -31,4 +31,4 @@ pub mod multilevel;
 pub mod reference;
 pub mod relaxation;
 
-pub use math::{DVec2, DVec3, Vector, ball_mass};
+pub use math::{DVec2, DVec3, Vector, ball_mass, mass_and_centre};

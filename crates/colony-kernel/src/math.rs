@@ -246,10 +246,40 @@ pub fn ball_mass<V: Vector>(r: f64, density: f64) -> f64 {
     density * V::ball_volume(r)
 }
 
+/// Total mass of grains given as `(position, mass)`, and their centre of mass, both summed in the
+/// order given. The centre is `None` when the total mass is not positive (no grains, or only
+/// massless ones): each caller chooses its own fallback.
+#[must_use]
+pub fn mass_and_centre<V: Vector>(grains: impl IntoIterator<Item = (V, f64)>) -> (f64, Option<V>) {
+    let (mass, moment) = grains
+        .into_iter()
+        .fold((0.0, V::ZERO), |(mass, moment), (x, m)| {
+            (mass + m, moment + x * m)
+        });
+    (mass, (mass > 0.0).then(|| moment * (1.0 / mass)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn the_centre_of_mass_weights_each_position_by_its_mass() {
+        let (mass, centre) = mass_and_centre([(DVec2::ZERO, 1.0), (DVec2::new(4.0, 8.0), 3.0)]);
+        assert_eq!((mass, centre), (4.0, Some(DVec2::new(3.0, 6.0))));
+        let one = mass_and_centre([(DVec3::new(1.0, 2.0, 3.0), 0.5)]);
+        assert_eq!(one, (0.5, Some(DVec3::new(1.0, 2.0, 3.0))));
+    }
+
+    #[test]
+    fn no_mass_has_no_centre() {
+        assert_eq!(mass_and_centre::<DVec2>([]), (0.0, None));
+        assert_eq!(
+            mass_and_centre([(DVec2::X, 0.0), (DVec2::Y, 0.0)]),
+            (0.0, None)
+        );
+    }
 
     #[test]
     fn mass_in_2d_is_pi_sigma_r_squared() {
