@@ -4,7 +4,9 @@
 mod common;
 
 use colony::cli::simulate::simulate;
-use colony::ecs::{ContactBuild, Contacts, GrainState, Simulation, StepFailure};
+use colony::ecs::{
+    Budding, ContactBuild, Contacts, GrainState, GrainTable, Simulation, StepFailure,
+};
 use colony::kernel::{DVec2, DVec3, Vector};
 use colony::scenario::{BudPattern, Detection, Scenario, Solver};
 use common::scenario;
@@ -296,7 +298,7 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
 /// other grain's as the budding rules leave them, and every bud born in the step unpaused.
 #[test]
 fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
-    use colony::ecs::{Budding, GrainId, GrainTable, Growth, Lineage, Mass, Position, Radius};
+    use colony::ecs::{GrainId, Growth, Lineage, Mass, Position, Radius};
     use colony::scenario::NutrientSpec;
     let mut s = scenario("colony_small_2d.json");
     let layer = 1.2;
@@ -423,10 +425,8 @@ fn a_grain_deeper_than_the_layer_does_not_bud_on_its_due_step() {
     let mut sim = Simulation::<DVec2>::new(&s).unwrap();
     let due = |sim: &Simulation<DVec2>| {
         let w = sim.world();
-        let centre = w.resource::<colony::ecs::GrainTable>().entities[0];
-        w.get::<colony::ecs::Budding<DVec2>>(centre)
-            .unwrap()
-            .next_time
+        let centre = w.resource::<GrainTable>().entities[0];
+        w.get::<Budding<DVec2>>(centre).unwrap().next_time
     };
     assert_eq!(due(&sim), 0.25);
     sim.step().unwrap();

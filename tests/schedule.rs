@@ -5,6 +5,7 @@ mod common;
 
 use colony::ecs::{Plan, Simulation, StepSystems};
 use colony::kernel::DVec2;
+use colony::scenario::{NutrientSpec, Scenario};
 use common::scenario;
 
 fn systems(plan: &Plan, stage: StepSystems) -> Vec<&'static str> {
@@ -72,7 +73,7 @@ fn a_colony_scene_schedules_budding_and_the_grid() {
     assert_eq!(systems(&plan, StepSystems::Bud), ["bud_grains"]);
     assert!(systems(&plan, StepSystems::Limit).is_empty());
     let mut fed = scenario("colony_small_2d.json");
-    fed.nutrients = Some(colony::scenario::NutrientSpec { growth_layer: 1.0 });
+    fed.nutrients = Some(NutrientSpec { growth_layer: 1.0 });
     let fed = Plan::for_scenario(&fed);
     assert_eq!(systems(&fed, StepSystems::Limit), ["limit_growth"]);
     assert_eq!(systems(&fed, StepSystems::Grow), ["grow_grains"]);
@@ -133,7 +134,7 @@ fn a_scene_with_velocities_and_no_force_drifts_in_free_flight() {
     let text = r#"{ "dimension": 2, "time": { "dt": 0.125, "t_end": 1.0 },
         "grains": [ { "position": [0.0, 0.0], "radius": 0.5, "velocity": [1.0, 0.5] },
                     { "position": [-8.0, 4.0], "radius": 0.25, "velocity": [-0.25, 2.0] } ] }"#;
-    let s = colony::scenario::Scenario::from_json(text, "drift.json").unwrap();
+    let s = Scenario::from_json(text, "drift.json").unwrap();
     let plan = Plan::for_scenario(&s);
     assert_eq!(systems(&plan, StepSystems::Integrate), ["drift_grains"]);
     let mut sim = Simulation::<DVec2>::new(&s).unwrap();
