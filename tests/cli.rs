@@ -376,6 +376,18 @@ fn plan_prints_stages_and_detection() {
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("3. Bud             bud_grains"), "{text}");
+    // The gates the schedule puts on the explicit step and the logging, and on nothing else.
+    let line = |stage: &str| text.lines().find(|l| l.contains(stage)).unwrap_or_default();
+    assert!(
+        line("7. Integrate")
+            .ends_with("[run if relaxation_converged (every overlap under tolerance)]"),
+        "{text}"
+    );
+    assert!(
+        line("8. Log").contains("[run if relaxation_converged and integration_stable"),
+        "{text}"
+    );
+    assert_eq!(text.matches("run if").count(), 2, "{text}");
     assert!(
         text.contains("contact detection: uniform cell grid"),
         "{text}"

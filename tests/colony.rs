@@ -395,6 +395,34 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
     );
 }
 
+/// A founder's budding record (buds so far, last site, own axis), as `final.json` writes it,
+/// is what the simulation starts from: a colony continued from its `final.json` keeps its
+/// axial and bipolar sites. The next bud is counted after the recorded one.
+#[test]
+fn a_founders_bud_record_is_read_from_the_scenario() {
+    let text = r#"{ "dimension": 2, "seed": 7, "time": { "dt": 0.25, "t_end": 1.5 },
+        "grains": [ { "position": [0.0, 0.0], "radius": 0.5,
+                      "bud_state": { "buds": 1, "last_site": [0.0, 1.0], "axis": [1.0, 0.0] } } ],
+        "budding": { "period": 1.0, "delay": 0.25, "pattern": "bipolar",
+                     "daughter": { "mature_time": 0.75, "max_radius": 0.5 } },
+        "relaxation": { "tolerance": 5e-7 } }"#;
+    let s = Scenario::from_json(text, "recorded.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let record = sim.grains()[0].bud_state.unwrap();
+    assert_eq!(
+        (record.buds, record.last_site, record.axis),
+        (1, Some(DVec2::Y), Some(DVec2::X))
+    );
+    // Mature from the start, its second bud is due at delay + period = 1.25.
+    while !sim.is_finished() {
+        sim.step().unwrap();
+    }
+    let grains = sim.grains();
+    assert_eq!(grains.len(), 2);
+    assert_eq!(grains[1].birth_time, Some(1.25));
+    assert_eq!(grains[0].bud_state.unwrap().buds, 2);
+}
+
 /// A grain deep in the colony on the step its bud falls due does not bud: the layer is judged
 /// before the buds are spawned. Seven founders in a hexagon, mature from the start and due at
 /// 0.25 (the delay), stepped once to it: each of the six outer grains, its centre a radius

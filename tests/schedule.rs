@@ -5,7 +5,7 @@ mod common;
 
 use colony::ecs::{Plan, Simulation, StepSystems};
 use colony::kernel::DVec2;
-use colony::scenario::{NutrientSpec, Scenario};
+use colony::scenario::{ALL_PAIRS_MAX, NutrientSpec, Scenario};
 use common::scenario;
 
 fn systems(plan: &Plan, stage: StepSystems) -> Vec<&'static str> {
@@ -87,6 +87,25 @@ fn a_colony_scene_schedules_budding_and_the_grid() {
     let paper = Plan::for_scenario(&scenario("paper_two_grains.json"));
     assert!(!paper.components().contains(&"Budding") && !paper.components().contains(&"Force"));
     assert!(!paper.resources().contains(&"ContactForceParams"));
+}
+
+/// `auto` detection without budding: all pairs up to [`ALL_PAIRS_MAX`] grains, the grid past it.
+#[test]
+fn auto_detection_builds_the_grid_only_past_the_all_pairs_limit() {
+    let base = scenario("paper_two_grains.json");
+    let detection = |n: usize| {
+        let mut s = base.clone();
+        s.grains = (0..n)
+            .map(|k| {
+                let mut g = base.grains[0].clone();
+                g.position = vec![10.0 * k as f64, 0.0];
+                g
+            })
+            .collect();
+        Plan::for_scenario(&s).detection()
+    };
+    assert!(detection(ALL_PAIRS_MAX).starts_with("all pairs"));
+    assert!(detection(ALL_PAIRS_MAX + 1).starts_with("uniform cell grid"));
 }
 
 #[test]
