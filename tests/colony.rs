@@ -423,6 +423,71 @@ fn a_founders_bud_record_is_read_from_the_scenario() {
     assert_eq!(grains[0].bud_state.unwrap().buds, 2);
 }
 
+/// A simulation resumed from a checkpoint reports the checkpoint's invariants and grains before
+/// it takes a step (a summary written then, or after a first step that fails, reports them).
+#[test]
+fn a_resumed_colony_reports_the_checkpoints_state_before_its_first_step() {
+    let s = scenario("colony_small_2d.json");
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    for _ in 0..200 {
+        sim.step().unwrap();
+    }
+    let resumed = Simulation::<DVec2>::resume(&sim.checkpoint(&s, 0)).unwrap();
+    assert_eq!(
+        (resumed.clock().step, resumed.clock().time),
+        (sim.clock().step, sim.clock().time)
+    );
+    assert_eq!(resumed.grains(), sim.grains());
+    assert_eq!(resumed.stats(), sim.stats());
+}
+
+/// When a step fails, the last good state is each grain as the step found it, though the step
+/// had already paused some grains (the growth layer), budded others and spawned their buds.
+/// Seven founders in an overlapping hexagon, each with its own budding record; the centre is
+/// still growing and deeper than the layer, the grain at 0° is due at the step's end; the
+/// spring is far too stiff for the step, so the explicit step fails after the budding.
+#[test]
+fn a_failed_step_restores_every_grains_own_budding_record_and_growth_law() {
+    let ring = (1..7).map(|k| {
+        let a = std::f64::consts::FRAC_PI_3 * f64::from(k - 1);
+        let buds = if k == 1 { 0 } else { k };
+        format!(
+            r#"{{ "position": [{}, {}], "radius": 0.5, "bud_state": {{ "buds": {buds} }} }}"#,
+            0.99 * a.cos(),
+            0.99 * a.sin()
+        )
+    });
+    let centre = r#"{ "position": [0.0, 0.0], "radius": 0.5,
+        "growth": { "birth_time": -0.5, "mature_time": 1.0, "initial_radius": 0.25, "max_radius": 0.75 },
+        "bud_state": { "buds": 0, "last_site": [0.0, 1.0] } }"#;
+    let grains = std::iter::once(centre.to_string())
+        .chain(ring)
+        .collect::<Vec<_>>()
+        .join(", ");
+    let text = format!(
+        r#"{{ "dimension": 2, "seed": 7, "time": {{ "dt": 0.25, "t_end": 0.5 }},
+        "grains": [ {grains} ],
+        "budding": {{ "period": 1.0, "delay": 0.25, "pattern": "random",
+                     "daughter": {{ "mature_time": 0.75, "max_radius": 0.5 }} }},
+        "contact_force": {{ "model": "spring_dashpot", "stiffness": 1e6, "damping": 0.0 }},
+        "nutrients": {{ "growth_layer": 0.6 }} }}"#
+    );
+    let s = Scenario::from_json(&text, "failing.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let before = sim.grains();
+    let failure = sim.step().unwrap_err();
+    assert!(
+        matches!(failure, StepFailure::Unstable { step: 1, .. }),
+        "{failure}"
+    );
+    // The step did pause the centre and bud the grain at 0° before it failed.
+    let after = sim.grains();
+    assert_eq!(after.len(), 8);
+    assert_ne!(after[0].growth, before[0].growth);
+    assert_eq!(after[1].bud_state.unwrap().buds, 1);
+    assert_eq!(sim.last_good_grains(), before);
+}
+
 /// A grain deep in the colony on the step its bud falls due does not bud: the layer is judged
 /// before the buds are spawned. Seven founders in a hexagon, mature from the start and due at
 /// 0.25 (the delay), stepped once to it: each of the six outer grains, its centre a radius

@@ -3,7 +3,7 @@
 
 mod common;
 
-use colony::ecs::{Plan, Simulation, StepSystems};
+use colony::ecs::{Plan, Simulation, StepFailure, StepSystems};
 use colony::kernel::DVec2;
 use colony::scenario::{ALL_PAIRS_MAX, NutrientSpec, Scenario};
 use common::scenario;
@@ -87,6 +87,32 @@ fn a_colony_scene_schedules_budding_and_the_grid() {
     let paper = Plan::for_scenario(&scenario("paper_two_grains.json"));
     assert!(!paper.components().contains(&"Budding") && !paper.components().contains(&"Force"));
     assert!(!paper.resources().contains(&"ContactForceParams"));
+}
+
+/// A position that overflows is reported with its own grain, though the momentum stays finite
+/// and the grain is not the first: grain 0 rests at the origin, and grain 1 (radius 1e-3, so
+/// its first moment and momentum stay finite) drifts past the largest `f64` in the first step.
+#[test]
+fn an_overflowing_position_is_reported_with_its_own_grain() {
+    let text = r#"{ "dimension": 2, "time": { "dt": 10.0, "t_end": 20.0 },
+        "grains": [ { "position": [0.0, 0.0], "radius": 1.0 },
+                    { "position": [1.7e308, 0.0], "radius": 0.001, "velocity": [1e307, 0.0] } ] }"#;
+    let s = Scenario::from_json(text, "overflow.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let before = sim.stats();
+    match sim.step() {
+        Err(StepFailure::NonFinite {
+            step,
+            grain,
+            quantity,
+            ..
+        }) => assert_eq!((step, grain, quantity), (1, 1, "position")),
+        other => panic!("an overflow: {other:?}"),
+    }
+    let g = &sim.grains()[1];
+    assert!(g.position.x.is_infinite() && (g.velocity * g.mass).is_finite());
+    assert_eq!(sim.stats(), before);
+    assert_eq!(sim.last_good_grains()[1].position.x, 1.7e308);
 }
 
 /// `auto` detection without budding: all pairs up to [`ALL_PAIRS_MAX`] grains, the grid past it.
