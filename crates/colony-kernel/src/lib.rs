@@ -6,7 +6,7 @@
 //!
 //! | module | owns |
 //! |---|---|
-//! | [`math`] | the vector types and the [`math::Vector`] trait every kernel is generic over |
+//! | [`math`] | the vector types and the [`math::Vector`] trait every kernel is generic over; a ball's mass and a set of grains' centre of mass |
 //! | [`growth`] | the growth law (seed Eq. 5) and the nutrient layer that pauses it |
 //! | [`geometry`] | overlap, normals, contact detection, the per-grain incidence table |
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |

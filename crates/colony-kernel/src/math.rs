@@ -1,4 +1,5 @@
-//! The math façade: names the vector types once and the one trait the kernels are generic over.
+//! The math façade: names the vector types once and the one trait the kernels are generic over,
+//! with two mass helpers: a ball's mass, and a set of grains' total mass and centre of mass.
 //!
 //! Every kernel is written once, for any [`Vector`]; 2-D runs on [`DVec2`] (discs) and 3-D on
 //! [`DVec3`] (spheres). Nothing outside this module names a concrete dimension.
