@@ -423,6 +423,30 @@ fn a_founders_bud_record_is_read_from_the_scenario() {
     assert_eq!(grains[0].bud_state.unwrap().buds, 2);
 }
 
+/// Seven founders in a hexagon under the small colony's budding rules: `centre` at the origin
+/// and six grains of radius 0.5 around it at `spacing`, the `k`-th at `k · 60°` with the extra
+/// fields `ring(k)` gives; `rest` holds the scene's other blocks (its time among them).
+fn hexagon(centre: &str, spacing: f64, ring: impl Fn(u32) -> String, rest: &str) -> Scenario {
+    let grains = std::iter::once(centre.to_string())
+        .chain((0..6).map(|k| {
+            let a = std::f64::consts::FRAC_PI_3 * f64::from(k);
+            format!(
+                r#"{{ "position": [{}, {}], "radius": 0.5{} }}"#,
+                spacing * a.cos(),
+                spacing * a.sin(),
+                ring(k)
+            )
+        }))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let text = format!(
+        r#"{{ "dimension": 2, "seed": 7, "grains": [ {grains} ],
+        "budding": {{ "period": 1.0, "delay": 0.25, "pattern": "random",
+                     "daughter": {{ "mature_time": 0.75, "max_radius": 0.5 }} }}, {rest} }}"#
+    );
+    Scenario::from_json(&text, "hexagon.json").unwrap()
+}
+
 /// A simulation resumed from a checkpoint reports the checkpoint's invariants and grains before
 /// it takes a step (a summary written then, or after a first step that fails, reports them).
 #[test]
@@ -448,31 +472,22 @@ fn a_resumed_colony_reports_the_checkpoints_state_before_its_first_step() {
 /// spring is far too stiff for the step, so the explicit step fails after the budding.
 #[test]
 fn a_failed_step_restores_every_grains_own_budding_record_and_growth_law() {
-    let ring = (1..7).map(|k| {
-        let a = std::f64::consts::FRAC_PI_3 * f64::from(k - 1);
-        let buds = if k == 1 { 0 } else { k };
-        format!(
-            r#"{{ "position": [{}, {}], "radius": 0.5, "bud_state": {{ "buds": {buds} }} }}"#,
-            0.99 * a.cos(),
-            0.99 * a.sin()
-        )
-    });
     let centre = r#"{ "position": [0.0, 0.0], "radius": 0.5,
         "growth": { "birth_time": -0.5, "mature_time": 1.0, "initial_radius": 0.25, "max_radius": 0.75 },
         "bud_state": { "buds": 0, "last_site": [0.0, 1.0] } }"#;
-    let grains = std::iter::once(centre.to_string())
-        .chain(ring)
-        .collect::<Vec<_>>()
-        .join(", ");
-    let text = format!(
-        r#"{{ "dimension": 2, "seed": 7, "time": {{ "dt": 0.25, "t_end": 0.5 }},
-        "grains": [ {grains} ],
-        "budding": {{ "period": 1.0, "delay": 0.25, "pattern": "random",
-                     "daughter": {{ "mature_time": 0.75, "max_radius": 0.5 }} }},
-        "contact_force": {{ "model": "spring_dashpot", "stiffness": 1e6, "damping": 0.0 }},
-        "nutrients": {{ "growth_layer": 0.6 }} }}"#
+    let s = hexagon(
+        centre,
+        0.99,
+        |k| {
+            format!(
+                r#", "bud_state": {{ "buds": {} }}"#,
+                if k == 0 { 0 } else { k + 1 }
+            )
+        },
+        r#""time": { "dt": 0.25, "t_end": 0.5 },
+        "contact_force": { "model": "spring_dashpot", "stiffness": 1e6, "damping": 0.0 },
+        "nutrients": { "growth_layer": 0.6 }"#,
     );
-    let s = Scenario::from_json(&text, "failing.json").unwrap();
     let mut sim = Simulation::<DVec2>::new(&s).unwrap();
     let before = sim.grains();
     let failure = sim.step().unwrap_err();
@@ -494,27 +509,13 @@ fn a_failed_step_restores_every_grains_own_budding_record_and_growth_law() {
 /// (0.5) from the edge, buds; the centre grain, 1.5 from it, waits a step.
 #[test]
 fn a_grain_deeper_than_the_layer_does_not_bud_on_its_due_step() {
-    let ring = (0..6).map(|k| {
-        let a = std::f64::consts::FRAC_PI_3 * f64::from(k);
-        format!(
-            r#"{{ "position": [{}, {}], "radius": 0.5 }}"#,
-            a.cos(),
-            a.sin()
-        )
-    });
-    let grains = std::iter::once(r#"{ "position": [0.0, 0.0], "radius": 0.5 }"#.to_string())
-        .chain(ring)
-        .collect::<Vec<_>>()
-        .join(", ");
-    let text = format!(
-        r#"{{ "dimension": 2, "seed": 7, "time": {{ "dt": 0.25, "t_end": 0.25 }},
-        "grains": [ {grains} ],
-        "budding": {{ "period": 1.0, "delay": 0.25, "pattern": "random",
-                     "daughter": {{ "mature_time": 0.75, "max_radius": 0.5 }} }},
-        "relaxation": {{ "tolerance": 5e-7 }},
-        "nutrients": {{ "growth_layer": 0.6 }} }}"#
+    let s = hexagon(
+        r#"{ "position": [0.0, 0.0], "radius": 0.5 }"#,
+        1.0,
+        |_| String::new(),
+        r#""time": { "dt": 0.25, "t_end": 0.25 }, "relaxation": { "tolerance": 5e-7 },
+        "nutrients": { "growth_layer": 0.6 }"#,
     );
-    let s = Scenario::from_json(&text, "hexagon.json").unwrap();
     let mut sim = Simulation::<DVec2>::new(&s).unwrap();
     let due = |sim: &Simulation<DVec2>| {
         let w = sim.world();
