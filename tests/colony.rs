@@ -291,14 +291,16 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
     assert!(e.to_string().contains("grains[1] has a velocity"), "{e}");
 }
 
-/// The nutrient layer (issue #3, item 5), checked step by step against the rule computed here
-/// from the state each step starts from: the centre of mass, the edge (the farthest grain
-/// surface from it) and, for each grain deeper than the layer, its growth law and its bud
+/// The nutrient layer (issue #3, item 5), checked step by step against the rule applied here to
+/// the state each step starts from: each grain's depth from the kernel's grid (its own tests
+/// check the depths against the geometry) and, for each grain deeper than the layer, its growth
+/// law and its bud
 /// schedule delayed by the step, and no bud from it, even on the step its bud falls due; every
 /// other grain's as the budding rules leave them, and every bud born in the step unpaused.
 #[test]
 fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
-    use colony::ecs::{GrainId, Growth, Lineage, Mass, Position, Radius};
+    use colony::ecs::{GrainId, Growth, Lineage, Position, Radius};
+    use colony::kernel::growth::{GrowthLayer, depths};
     use colony::scenario::NutrientSpec;
     let mut s = scenario("colony_small_2d.json");
     let layer = 1.2;
@@ -318,29 +320,25 @@ fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
                     e,
                     w.get::<Position<DVec2>>(e).unwrap().0,
                     w.get::<Radius>(e).unwrap().0,
-                    w.get::<Mass>(e).unwrap().0,
                     w.get::<Growth>(e).map(|g| g.0),
                     w.get::<Budding<DVec2>>(e).unwrap().next_time,
                     w.get::<GrainId>(e).unwrap().0,
                 )
             })
             .collect();
-        let (mass, moment) = before
-            .iter()
-            .fold((0.0, DVec2::ZERO), |(m, p), g| (m + g.3, p + g.1 * g.3));
-        let centre = moment * (1.0 / mass);
-        let edge = before
-            .iter()
-            .map(|g| (g.1 - centre).length() + g.2)
-            .fold(0.0, f64::max);
+        let (positions, radii): (Vec<DVec2>, Vec<f64>) = before.iter().map(|g| (g.1, g.2)).unzip();
+        let depths = depths(
+            &positions,
+            &radii,
+            GrowthLayer { thickness: layer }.cell(&radii),
+        );
         let t0 = sim.clock().time;
         sim.step().unwrap();
         let (w, t1) = (sim.world(), sim.clock().time);
         let dt = t1 - t0;
         let table = &w.resource::<GrainTable>().entities;
         let mut deep_ids = Vec::new();
-        for &(e, x, _, _, law, next, id) in &before {
-            let depth = edge - (x - centre).length();
+        for (&(e, _, _, law, next, id), &depth) in before.iter().zip(&depths.depth) {
             if (depth - layer).abs() < 1e-9 {
                 continue;
             }
@@ -505,8 +503,8 @@ fn a_failed_step_restores_every_grains_own_budding_record_and_growth_law() {
 
 /// A grain deep in the colony on the step its bud falls due does not bud: the layer is judged
 /// before the buds are spawned. Seven founders in a hexagon, mature from the start and due at
-/// 0.25 (the delay), stepped once to it: each of the six outer grains, its centre a radius
-/// (0.5) from the edge, buds; the centre grain, 1.5 from it, waits a step.
+/// 0.25 (the delay), stepped once to it: each of the six outer grains, its centre about a
+/// radius (0.5) from the edge, buds; the centre grain, walled in by the ring, waits a step.
 #[test]
 fn a_grain_deeper_than_the_layer_does_not_bud_on_its_due_step() {
     let s = hexagon(
@@ -531,9 +529,8 @@ fn a_grain_deeper_than_the_layer_does_not_bud_on_its_due_step() {
     assert_eq!(grains[0].bud_state.unwrap().buds, 0);
 }
 
-/// A colony whose grains all start at radius 0 has no mass to find its centre by: the centre is
-/// then a grain's own position, so a lone founder lies on the edge and grows (and its centre
-/// stays within a layer wider than its radius).
+/// A lone founder of radius 0 lies on the colony's edge and grows (and its centre stays within
+/// a layer wider than its radius): a point has no depth.
 #[test]
 fn a_massless_founder_grows_under_the_growth_layer() {
     let text = r#"{ "dimension": 2, "time": { "dt": 0.25, "t_end": 1.0 },

@@ -138,7 +138,7 @@ pub fn bud_grains<V: Vector>(
 }
 
 /// Nutrient limitation: a growing grain farther than the growth layer from the colony's edge
-/// pauses — its growth law and its bud schedule are delayed by the step. It runs before
+/// (its own boundary, on the grid of [`GrowthLayer::deep`]) pauses — its growth law and its bud schedule are delayed by the step. It runs before
 /// [`bud_grains`], on the state the step starts from, so a grain deep in the colony does not bud
 /// on the step its bud falls due, and a bud is not paused on the step it is born (it has not yet
 /// grown).
@@ -150,32 +150,26 @@ pub fn limit_growth<V: Vector>(
     mut grains: Query<(
         &Position<V>,
         &Radius,
-        &Mass,
         Option<&mut Growth>,
         Option<&mut Budding<V>>,
     )>,
 ) {
     let dt = clock.dt();
-    let grain = |e| grains.get(e).expect("table entities are grains");
-    let (_, centre) = mass_and_centre(table.entities.iter().map(|&e| {
-        let (x, _, m, ..) = grain(e);
-        (x.0, m.0)
-    }));
-    // Without mass, a grain's own position: a massless founder lies on the edge and grows.
-    let centre = centre
-        .or_else(|| table.entities.last().map(|&e| grain(e).0.0))
-        .unwrap_or(V::ZERO);
-    let layer = GrowthLayer::new(
-        centre,
-        params.growth_layer,
-        table.entities.iter().map(|&e| {
-            let (x, r, ..) = grain(e);
+    let (positions, radii): (Vec<V>, Vec<f64>) = table
+        .entities
+        .iter()
+        .map(|&e| {
+            let (x, r, ..) = grains.get(e).expect("table entities are grains");
             (x.0, r.0)
-        }),
-    );
-    for (k, &e) in table.entities.iter().enumerate() {
-        let (x, _, _, growth, budding) = grains.get_mut(e).expect("table entities are grains");
-        if !layer.is_deep(x.0) {
+        })
+        .unzip();
+    let layer = GrowthLayer {
+        thickness: params.growth_layer,
+    };
+    let deep = layer.deep(&positions, &radii);
+    for ((k, &e), deep) in table.entities.iter().enumerate().zip(deep) {
+        let (_, _, growth, budding) = grains.get_mut(e).expect("table entities are grains");
+        if !deep {
             continue;
         }
         if let Some(mut g) = growth
