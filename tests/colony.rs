@@ -671,3 +671,63 @@ fn a_scene_without_mass_reports_its_centre_of_mass_at_the_origin() {
         assert_eq!(stats.centre_of_mass, DVec2::ZERO);
     }
 }
+
+/// The shipped nutrient-limited colony grows as Pirt's colonies do (`docs/closed_form.md`): only
+/// a rim of the layer's width grows, so its radius advances at a constant speed
+/// `K = μ w` (`μ = ln 2` a unit of time, the budding's doubling rate; `w` the width of the
+/// growing rim, between `L − r` and `L + r` plus the depth grid's margin `h(1 + √2)`), where a
+/// free colony's radius would grow by `√2` a unit; and it stays round, where the edge measured
+/// from a circle about the centre of mass (before session 26) grew it into two lobes whose tips
+/// lay 1.70 times as far out as the disc of the grains' area at `t = 9`.
+#[test]
+fn a_nutrient_limited_colony_stays_round_and_its_rim_advances_at_pirts_speed() {
+    let mut s = scenario("yeast_colony_2d_nutrients.json");
+    s.time.t_end = 9.0;
+    let layer = s.nutrients.as_ref().unwrap().growth_layer;
+    let r = s.grains[0].radius;
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    // At each whole time: the radius of the disc of the grains' own area, and the edge (the
+    // farthest grain surface from the centre of mass).
+    let mut shape = Vec::new();
+    while !sim.is_finished() {
+        sim.step().unwrap();
+        let t = sim.clock().time;
+        if t.fract() == 0.0 {
+            let grains = sim.grains();
+            let area: f64 = grains.iter().map(|g| g.radius * g.radius).sum();
+            let mass: f64 = grains.iter().map(|g| g.mass).sum();
+            let centre = grains
+                .iter()
+                .fold(DVec2::ZERO, |c, g| c + g.position * (g.mass / mass));
+            let edge = grains
+                .iter()
+                .map(|g| (g.position - centre).length() + g.radius)
+                .fold(0.0, f64::max);
+            shape.push((t, grains.len(), area.sqrt(), edge));
+        }
+    }
+    let (t, grains, disc, edge) = *shape.last().unwrap();
+    assert_eq!(t, 9.0);
+    assert!(
+        grains < 1 << 9,
+        "{grains} grains: the layer held nothing back"
+    );
+    assert!(edge < 1.35 * disc, "edge {edge} against a disc of {disc}");
+    // Once the colony is wider than the layer, the radius gains about the same each unit.
+    let gains: Vec<f64> = shape.windows(2).map(|w| w[1].2 - w[0].2).collect();
+    let late = &gains[gains.len() - 3..];
+    let speed = std::f64::consts::LN_2;
+    for pair in late.windows(2) {
+        assert!(
+            pair[1] < 1.15 * pair[0] && pair[1] > pair[0] / 1.15,
+            "{shape:?}"
+        );
+    }
+    let h = 0.5 * r;
+    for &gain in late {
+        assert!(
+            gain > speed * (layer - r) && gain < speed * (layer + r + h * (1.0 + 2.0_f64.sqrt())),
+            "gain {gain} a unit: {shape:?}"
+        );
+    }
+}
