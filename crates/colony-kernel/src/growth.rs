@@ -117,16 +117,16 @@ pub struct Depths {
 /// * The *exterior* is the unoccupied cells joined to the grid's border through unoccupied
 ///   cells (face to face), so a void enclosed by the colony is not outside it.
 /// * An exact Euclidean distance transform (Felzenszwalb and Huttenlocher's lower envelope of
-///   parabolas, one axis at a time) gives every cell's distance `D` to the nearest exterior
-///   cell centre. A grain centred at `x` in a cell centred at `c` has depth
-///   `max(0, D − |x − c| − h(1 + √d))`: the term `|x − c|` makes `D` a bound for `x` itself,
-///   and `h(1 + √d)` the margin and a cell's diagonal, so that a lone grain's depth is never
-///   more than its radius (between `r − h(1 + √d)` and `r`). A grain on the colony's rim lies
-///   about its radius deep, one in a notch deeper, one inside a jammed colony its distance from
-///   the rim.
+///   parabolas, one axis at a time, carrying each minimum's site) gives every cell its nearest
+///   exterior cell. A grain centred at `x` whose cell's nearest exterior cell is centred at `s`
+///   has depth `max(0, |x − s| − h(1 + √d))`: `h` for the margin and `h√d` for the cells'
+///   sampling, so that a lone grain's depth is never more than its radius (between
+///   `r − h(1 + √d)` and `r`). A grain on the colony's rim lies about its radius deep, one in a
+///   notch deeper, one inside a jammed colony its distance from the rim, and a depth errs low
+///   by up to about `h(1 + √d)`.
 ///
-/// The grid spans the grains with two free cells on each side. Serial and deterministic: the
-/// same input gives the same depths, bit for bit.
+/// The grid spans the grains with at least two free cells on each side. Serial and
+/// deterministic: the same input gives the same depths, bit for bit.
 ///
 /// # Panics
 /// If `positions` and `radii` differ in length, or `cell` is not positive and finite.
