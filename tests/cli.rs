@@ -330,6 +330,41 @@ fn an_earlier_run_is_not_mixed_with_a_new_one_without_force() {
     );
 }
 
+/// An output directory that cannot be made is bad input, found before any step and before
+/// anything is written: a regular file in its place, or a nearest existing ancestor that is a
+/// read-only directory (its mode, which even root's runs respect here). A relative `--out`
+/// whose ancestors do not exist yet is probed at the working directory.
+#[test]
+fn an_output_directory_that_cannot_be_written_is_refused_before_the_run() {
+    use std::os::unix::fs::PermissionsExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = write(
+        tmp.path(),
+        "s.json",
+        &paper_text().replace("\"t_end\": 1.0", "\"t_end\": 0.1"),
+    );
+    fs::write(tmp.path().join("taken"), "a file").unwrap();
+    let locked = tmp.path().join("locked");
+    fs::create_dir(&locked).unwrap();
+    fs::set_permissions(&locked, fs::Permissions::from_mode(0o555)).unwrap();
+    for (out, probe) in [("taken", "taken"), ("locked/a/b", "locked")] {
+        let o = colony(tmp.path(), &["run", &scen, "--out", out], None);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{out}: {err}");
+        assert!(
+            err.contains(&format!(
+                "output.dir {out}: {probe} is not a writable directory"
+            )),
+            "{err}"
+        );
+    }
+    assert!(!locked.join("a").exists());
+    fs::set_permissions(&locked, fs::Permissions::from_mode(0o755)).unwrap();
+    let o = colony(tmp.path(), &["run", &scen, "--out", "fresh/a/b"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(tmp.path().join("fresh/a/b/final.json").exists());
+}
+
 #[test]
 fn the_checked_in_schema_is_the_generated_one_and_the_reference_covers_it() {
     let checked_in = fs::read_to_string(repo("docs/scenario.schema.json")).unwrap();

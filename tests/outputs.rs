@@ -155,3 +155,29 @@ fn no_progress_bar_when_not_a_terminal_and_logs_follow_the_flags() {
         "errors still print under -q"
     );
 }
+
+/// `series.csv`'s numbers: the shortest text that reads back to the same `f64`, plain between
+/// 1e-4 and 1e15 (and at zero), in exponent form outside, and empty if not finite.
+#[test]
+fn series_numbers_are_plain_in_range_and_exponents_outside_it() {
+    use colony::cli::output::num;
+    for (x, text) in [
+        (0.0, "0"),
+        (-0.0, "-0"),
+        (1.5, "1.5"),
+        (-2.25, "-2.25"),
+        (1e-4, "0.0001"),
+        (9.99e14, "999000000000000"),
+        (1e15, "1e15"),
+        (-3e-5, "-3e-5"),
+        (1.25e-20, "1.25e-20"),
+        (6.02e23, "6.02e23"),
+        (0.1 + 0.2, "0.30000000000000004"),
+    ] {
+        assert_eq!(num(x), text, "{x:e}");
+        assert_eq!(num(x).parse::<f64>().unwrap().to_bits(), x.to_bits());
+    }
+    for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        assert_eq!(num(x), "");
+    }
+}

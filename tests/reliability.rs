@@ -245,7 +245,10 @@ fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
         let summary: Value =
             serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
         assert_eq!(summary["status"], "interrupted");
-        assert!(!dir.join("final.json").exists());
+        // No final state, so no picture of one either.
+        for file in ["final.json", "colony.png", "series.png"] {
+            assert!(!dir.join(file).exists(), "{signal}: {file}");
+        }
         assert_complete(&dir);
         let cp = newest_checkpoint(&dir).unwrap();
         let o = colony(tmp.path(), &["resume", cp.to_str().unwrap()], None);
