@@ -1,4 +1,5 @@
-//! Contact detection, one relaxation sweep, and a whole step against N, on 1 and 2 threads.
+//! Contact detection, one relaxation sweep, and a whole step against N, on 1 and 2 threads; and
+//! the nutrient layer's depths (serial) beside the detection.
 #![expect(
     missing_docs,
     reason = "criterion_group! generates an undocumented function"
@@ -9,6 +10,7 @@ use std::hint::black_box;
 use colony_cli::bench::dense_packing;
 use colony_ecs::Simulation;
 use colony_kernel::geometry::{ContactList, grid_pairs};
+use colony_kernel::growth::GrowthLayer;
 use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
 use colony_kernel::{DVec2, ball_mass};
 use colony_scenario::Scenario;
@@ -113,5 +115,19 @@ fn step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, detection, sweep, step);
+/// The growth layer's depth grid (`growth::depths`, serial) on the packings the detection uses.
+fn depths(c: &mut Criterion) {
+    let mut group = c.benchmark_group("growth_layer_depths");
+    group.sample_size(10);
+    let layer = GrowthLayer { thickness: 2.0 };
+    for n in SIZES {
+        let (x, r) = dense_packing(n, 1);
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| layer.deep(black_box(&x), &r));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, detection, sweep, step, depths);
 criterion_main!(benches);
