@@ -138,10 +138,10 @@ pub fn bud_grains<V: Vector>(
 }
 
 /// Nutrient limitation: a growing grain farther than the growth layer from the colony's edge
-/// (its own boundary, on the grid of [`GrowthLayer::deep`]) pauses — its growth law and its bud schedule are delayed by the step. It runs before
-/// [`bud_grains`], on the state the step starts from, so a grain deep in the colony does not bud
-/// on the step its bud falls due, and a bud is not paused on the step it is born (it has not yet
-/// grown).
+/// (its own boundary, on the grid of [`GrowthLayer::deep`]) pauses — its growth law and its bud
+/// schedule are delayed by the step. It runs before [`bud_grains`], on the state the step
+/// starts from, so a grain deep in the colony does not bud on the step its bud falls due, and a
+/// bud is not paused on the step it is born (it has not yet grown).
 pub fn limit_growth<V: Vector>(
     clock: Res<Clock>,
     params: Res<NutrientParams>,
