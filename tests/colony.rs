@@ -294,9 +294,9 @@ fn a_checkpoint_with_ids_past_the_next_bud_is_refused() {
 /// The nutrient layer (issue #3, item 5), checked step by step against the rule applied here to
 /// the state each step starts from: each grain's depth from the kernel's grid (its own tests
 /// check the depths against the geometry) and, for each grain deeper than the layer, its growth
-/// law and its bud
-/// schedule delayed by the step, and no bud from it, even on the step its bud falls due; every
-/// other grain's as the budding rules leave them, and every bud born in the step unpaused.
+/// law and its bud schedule delayed by the step, and no bud from it, even on the step its bud
+/// falls due; every other grain's as the budding rules leave them, and every bud born in the
+/// step unpaused.
 #[test]
 fn only_grains_within_the_growth_layer_of_the_edge_grow_and_bud() {
     use colony::ecs::{GrainId, Growth, Lineage, Position, Radius};
@@ -677,8 +677,9 @@ fn a_scene_without_mass_reports_its_centre_of_mass_at_the_origin() {
 /// `K = μ w` (`μ = ln 2` a unit of time, the budding's doubling rate; `w` the width of the
 /// growing rim, between `L − r` and `L + r` plus the depth grid's margin `h(1 + √2)`), where a
 /// free colony's radius would grow by `√2` a unit; and it stays round, where the edge measured
-/// from a circle about the centre of mass (before session 26) grew it into two lobes whose tips
-/// lay 1.70 times as far out as the disc of the grains' area at `t = 9`.
+/// from a circle about the centre of mass (before session 26, with the `mprgp` solver) grew it
+/// into two lobes whose tips lay 1.70 times as far out as the disc of the grains' area at
+/// `t = 9`.
 #[test]
 fn a_nutrient_limited_colony_stays_round_and_its_rim_advances_at_pirts_speed() {
     let mut s = scenario("yeast_colony_2d_nutrients.json");
