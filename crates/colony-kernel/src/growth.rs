@@ -584,11 +584,14 @@ mod tests {
             }
         }
         // The grains of the chain between them all lie within a radius of the edge.
-        for (x, d) in grains.iter().zip(&found.depth) {
-            if x.x > 7.0 && x.x < 7.5 {
-                assert!(*d <= r, "{x:?} at {d}");
-            }
-        }
+        let chain: Vec<f64> = grains
+            .iter()
+            .zip(&found.depth)
+            .filter(|(x, _)| x.x > 6.5 && x.x < 7.5)
+            .map(|(_, &d)| d)
+            .collect();
+        assert_eq!(chain.len(), 1, "the chain's grain at x = 7");
+        assert!(chain.iter().all(|&d| d <= r), "{chain:?}");
     }
 
     /// A void the colony encloses is not outside it: the grains around a hole in the middle
@@ -624,11 +627,11 @@ mod tests {
         }
         let radii = vec![r; grains.len()];
         let found = depths(&grains, &radii, 0.25);
+        let centre = DVec3::new(0.3, -1.0, 2.0);
         let edge = grains
             .iter()
-            .map(|&x| (x - DVec3::new(0.3, -1.0, 2.0)).length() + r)
+            .map(|&x| (x - centre).length() + r)
             .fold(0.0, f64::max);
-        let centre = DVec3::new(0.3, -1.0, 2.0);
         for (x, d) in grains.iter().zip(&found.depth) {
             let sphere = edge - (*x - centre).length();
             assert!(*d <= sphere + 0.25, "{x:?} at {d}, past {sphere}");
