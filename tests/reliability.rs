@@ -265,6 +265,48 @@ fn sigint_and_sigterm_stop_cleanly_with_a_checkpoint() {
     assert!(stopped >= 1, "no signal arrived before its run finished");
 }
 
+/// A run resumed in its own directory continues its `ParaView` collection: `colony.pvd` keeps
+/// the entries up to the checkpoint, the resumed steps write the rest again, and the collection
+/// and every snapshot end byte for byte as the run left them.
+#[test]
+fn a_run_resumed_in_place_continues_its_paraview_collection() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = "colony_small_2d.json";
+    let text = with_checkpoints(file, 160, |s| {
+        s["output"]["vtk"] = true.into();
+        s["output"]["every"] = 32.into();
+    });
+    let scen = write(tmp.path(), file, &text);
+    let whole = run_to_end(tmp.path(), &scen, "whole");
+    let snapshots = |dir: &Path| {
+        let mut all: Vec<(String, Vec<u8>)> = fs::read_dir(dir.join("vtk"))
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        all.sort();
+        all
+    };
+    let (pvd, vtk) = (
+        fs::read(whole.join("colony.pvd")).unwrap(),
+        snapshots(&whole),
+    );
+    assert_eq!(vtk.len(), 12, "steps 0, 32, ..., 352");
+    let cp = whole.join("checkpoints/checkpoint_00000160.json");
+    let o = colony(tmp.path(), &["resume", cp.to_str().unwrap()], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        fs::read(whole.join("colony.pvd")).unwrap() == pvd,
+        "colony.pvd changed"
+    );
+    assert!(snapshots(&whole) == vtk, "the snapshots changed");
+}
+
 #[test]
 fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
