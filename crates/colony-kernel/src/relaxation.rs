@@ -65,16 +65,18 @@ pub enum Method {
     /// Nesterov-accelerated projected gradient on the dual linearised at the call's start
     /// (experimental).
     Apgd,
-    /// Projected conjugate gradients (Dostál's MPRGP) on the same dual; falls back to `Pgs` when
-    /// a grain's mass is zero or not finite (the dual cannot be scaled).
+    /// Projected conjugate gradients (Dostál's MPRGP) on the same dual. It scales by the
+    /// masses, so the pairs that touch a massless grain go to `Pgs`, after the massive grains'
+    /// own pairs are solved ([`Relaxer::relax`]).
     Mprgp,
     /// Primal–dual interior point on the same problem, each step a sparse Cholesky
-    /// factorisation, finished by an exact active-set solve ([`crate::interior_point`]); falls
-    /// back to `Pgs` as `Mprgp` does.
+    /// factorisation, finished by an exact active-set solve ([`crate::interior_point`]); leaves
+    /// the pairs that touch a massless grain to `Pgs`, as `Mprgp` does.
     InteriorPoint,
     /// Damped inertial motion in pseudo-time (FIRE) pushed by the pair projections
     /// ([`crate::fire`]): for heavy overlaps; reaches a state without overlap near the
-    /// least-displacement one, not that state. Falls back to `Pgs` as `Mprgp` does.
+    /// least-displacement one, not that state. Leaves the pairs that touch a massless grain to
+    /// `Pgs`, as `Mprgp` does.
     Fire,
 }
 
@@ -281,6 +283,76 @@ pub struct Relaxer<V> {
     factorisation: Option<crate::interior_point::Cache>,
     /// `Fire`: the motion a call stopped at its allowance leaves to the next, and buffers.
     fire: crate::fire::Fire<V>,
+    /// `Mprgp`, `InteriorPoint`, `Fire`: the last list split at its massless grains.
+    split: Option<Split>,
+}
+
+/// A contact list's pairs split at the grains that cannot be scaled by their mass (zero or not
+/// finite: the *light* grains), for the methods that scale by it ([`Relaxer::relax`]).
+///
+/// A pair of a light grain and a massive one moves only the light grain (its share of the
+/// massive one is `m_light / (m_light + m) = 0`), so the massive grains' pairs are a problem
+/// of their own, and the pairs touching a light grain are a second problem against the massive
+/// grains where the first left them. The two lists keep the grains' numbering and the source's
+/// pair order.
+#[derive(Debug)]
+struct Split {
+    /// The list that was split: kept, so its allocation cannot be reused by another list that
+    /// the pointer comparison would take for it.
+    source: Arc<[Pair]>,
+    /// Whether each grain is light.
+    light: Vec<bool>,
+    /// The pairs of two massive grains.
+    heavy: ContactList,
+    /// Where each of `heavy`'s pairs is in `source`.
+    heavy_index: Vec<u32>,
+    /// The pairs touching a light grain.
+    touching: ContactList,
+    /// Where each of `touching`'s pairs is in `source`.
+    touching_index: Vec<u32>,
+}
+
+/// Whether the mass-scaled methods cannot scale by mass `m` (see [`Split`]).
+fn is_light(m: f64) -> bool {
+    !(m.is_finite() && m > 0.0)
+}
+
+impl Split {
+    fn new(contacts: &ContactList, masses: &[f64]) -> Self {
+        let light: Vec<bool> = masses.iter().map(|&m| is_light(m)).collect();
+        let (mut heavy, mut heavy_index, mut touching, mut touching_index) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (p, &[i, j]) in contacts.pairs.iter().enumerate() {
+            let p = u32::try_from(p).expect("a contact list indexes its pairs by u32");
+            if light[i as usize] || light[j as usize] {
+                touching.push([i, j]);
+                touching_index.push(p);
+            } else {
+                heavy.push([i, j]);
+                heavy_index.push(p);
+            }
+        }
+        let n = contacts.grains();
+        Self {
+            source: Arc::clone(&contacts.pairs),
+            light,
+            heavy: ContactList::new(n, heavy),
+            heavy_index,
+            touching: ContactList::new(n, touching),
+            touching_index,
+        }
+    }
+
+    /// Whether this is the split of `contacts` at these masses' light grains.
+    fn fits(&self, contacts: &ContactList, masses: &[f64]) -> bool {
+        Arc::ptr_eq(&self.source, &contacts.pairs)
+            && self.light.len() == masses.len()
+            && self
+                .light
+                .iter()
+                .zip(masses)
+                .all(|(&l, &m)| l == is_light(m))
+    }
 }
 
 impl<V: Vector> Relaxer<V> {
@@ -294,6 +366,7 @@ impl<V: Vector> Relaxer<V> {
             mu_pairs: Arc::default(),
             factorisation: None,
             fire: crate::fire::Fire::new(),
+            split: None,
         }
     }
 
@@ -302,6 +375,7 @@ impl<V: Vector> Relaxer<V> {
         self.mu.clear();
         self.mu_pairs = Arc::default();
         self.fire.stop();
+        self.split = None;
     }
 
     /// Restores the warm-start memory (from a checkpoint): `mu[k]` belongs to `pairs[k]`.
@@ -321,6 +395,7 @@ impl<V: Vector> Relaxer<V> {
     /// Panics if a remembered pair names a grain `>= new_index.len()`.
     pub fn renumber(&mut self, new_index: &[u32]) {
         self.fire.stop();
+        self.split = None;
         let mut renamed: Vec<(Pair, f64)> = self
             .mu_pairs
             .iter()
@@ -354,6 +429,11 @@ impl<V: Vector> Relaxer<V> {
     /// in their own allocations and back, rather than holding a shared copy of each; every
     /// method leaves them the same length.
     ///
+    /// `Mprgp`, `InteriorPoint` and `Fire` scale by the masses. While a grain is massless (a
+    /// bud born or paused at radius 0), they solve the pairs of two massive grains, and `Pgs`
+    /// then solves the pairs touching a massless grain, which move only their massless grains
+    /// (`Relaxer::relax_split`).
+    ///
     /// # Panics
     /// Panics if the slices disagree in length with each other or with `contacts`.
     pub fn relax(
@@ -377,27 +457,28 @@ impl<V: Vector> Relaxer<V> {
                 self.relax_coloured(positions, displacements, radii, masses, contacts, params)
             }
             Method::Mprgp | Method::InteriorPoint | Method::Fire if !dual::scalable(masses) => {
-                let pgs = RelaxParams {
-                    method: Method::Pgs,
-                    ..*params
-                };
-                self.relax_coloured(positions, displacements, radii, masses, contacts, &pgs)
+                self.relax_split(positions, displacements, radii, masses, contacts, params)
             }
             Method::Apgd | Method::Mprgp | Method::InteriorPoint => {
+                // Every mass scales: the split kept for a massless grain is no longer needed.
+                self.split = None;
                 self.relax_dual(positions, displacements, radii, masses, contacts, params)
             }
             Method::Multilevel => {
                 self.relax_multilevel(positions, displacements, radii, masses, contacts, params)
             }
-            Method::Fire => crate::fire::relax(
-                &mut self.fire,
-                positions,
-                displacements,
-                radii,
-                masses,
-                contacts,
-                params,
-            ),
+            Method::Fire => {
+                self.split = None;
+                crate::fire::relax(
+                    &mut self.fire,
+                    positions,
+                    displacements,
+                    radii,
+                    masses,
+                    contacts,
+                    params,
+                )
+            }
         }
     }
 
@@ -426,21 +507,132 @@ impl<V: Vector> Relaxer<V> {
             warm_start: 0.0,
             ..*params
         };
-        let carries = match params.method {
-            Method::Apgd => true,
-            // These fall back to `Pgs` on masses they cannot scale by (`relax`).
-            Method::Mprgp | Method::InteriorPoint => dual::scalable(masses),
-            _ => false,
-        };
+        let carries = matches!(
+            params.method,
+            Method::Apgd | Method::Mprgp | Method::InteriorPoint
+        );
         if !carries {
             return self.relax(positions, displacements, radii, masses, contacts, &params);
         }
         self.remap(&contacts.pairs);
-        let carried = self.mu.clone();
+        let mut carried = self.mu.clone();
+        if params.method != Method::Apgd && !dual::scalable(masses) {
+            // The pairs touching a massless grain go to `Pgs` (`relax`), which keeps only this
+            // call's separations.
+            let split = self.take_split(contacts, masses);
+            for &p in &split.touching_index {
+                carried[p as usize] = 0.0;
+            }
+            self.split = Some(split);
+        }
         let report = self.relax(positions, displacements, radii, masses, contacts, &params);
         for (m, c) in self.mu.iter_mut().zip(&carried) {
             *m += c;
         }
+        report
+    }
+
+    /// The split of `contacts` at the light grains of `masses`: the kept one if it still fits,
+    /// else a new one. The caller puts it back in `self.split`.
+    fn take_split(&mut self, contacts: &ContactList, masses: &[f64]) -> Split {
+        match self.split.take() {
+            Some(split) if split.fits(contacts, masses) => split,
+            _ => Split::new(contacts, masses),
+        }
+    }
+
+    /// `Mprgp`, `InteriorPoint` or `Fire` on the pairs of two massive grains, then `Pgs` on the
+    /// pairs touching a massless grain, against the massive grains where the first solve left
+    /// them (see [`Split`]). The massive grains' answer is the one they would reach without the
+    /// massless grains; the massless grains', the least-displacement one with the massive grains
+    /// held, weighted equally among themselves (the shares `relaxation::shares` gives two
+    /// massless grains). The second solve runs only once the first has converged, on what is
+    /// left of the sweep budget; the report sums the two solves' work and measures the overlaps
+    /// over every pair.
+    fn relax_split(
+        &mut self,
+        positions: &mut Vec<V>,
+        displacements: &mut Vec<V>,
+        radii: &[f64],
+        masses: &[f64],
+        contacts: &ContactList,
+        params: &RelaxParams,
+    ) -> RelaxReport {
+        let split = self.take_split(contacts, masses);
+        self.remap(&contacts.pairs);
+        let mut mu = std::mem::take(&mut self.mu);
+        let pick = |mu: &[f64], index: &[u32]| -> Vec<f64> {
+            index.iter().map(|&p| mu[p as usize]).collect()
+        };
+        // The light grains have no pair here; a unit mass keeps every scaling finite.
+        let heavy_masses: Vec<f64> = masses
+            .iter()
+            .zip(&split.light)
+            .map(|(&m, &light)| if light { 1.0 } else { m })
+            .collect();
+        self.mu = pick(&mu, &split.heavy_index);
+        self.mu_pairs = Arc::clone(&split.heavy.pairs);
+        let heavy = match params.method {
+            _ if split.heavy.pairs.is_empty() => RelaxReport {
+                iterations: 0,
+                max_overlap: 0.0,
+                worst_pair: None,
+                max_held_gap: 0.0,
+                pair_visits: 0,
+                converged: true,
+                outran: false,
+            },
+            Method::Fire => crate::fire::relax(
+                &mut self.fire,
+                positions,
+                displacements,
+                radii,
+                &heavy_masses,
+                &split.heavy,
+                params,
+            ),
+            _ => self.relax_dual(
+                positions,
+                displacements,
+                radii,
+                &heavy_masses,
+                &split.heavy,
+                params,
+            ),
+        };
+        for (&p, &m) in split.heavy_index.iter().zip(&self.mu) {
+            mu[p as usize] = m;
+        }
+        let mut report = heavy;
+        if heavy.converged && !heavy.outran {
+            self.mu = pick(&mu, &split.touching_index);
+            self.mu_pairs = Arc::clone(&split.touching.pairs);
+            let pgs = RelaxParams {
+                method: Method::Pgs,
+                max_iterations: params.max_iterations.saturating_sub(heavy.iterations),
+                ..*params
+            };
+            let light = self.relax_coloured(
+                positions,
+                displacements,
+                radii,
+                masses,
+                &split.touching,
+                &pgs,
+            );
+            for (&p, &m) in split.touching_index.iter().zip(&self.mu) {
+                mu[p as usize] = m;
+            }
+            report.iterations += light.iterations;
+            report.pair_visits += light.pair_visits;
+            report.max_held_gap = report.max_held_gap.max(light.max_held_gap);
+            report.converged = light.converged;
+        }
+        (report.max_overlap, report.worst_pair) = max_overlap(positions, radii, &contacts.pairs);
+        report.converged &= report.max_overlap <= params.tolerance;
+        self.mu = mu;
+        self.mu_pairs = Arc::clone(&contacts.pairs);
+        self.split = Some(split);
         report
     }
 
@@ -1070,30 +1262,91 @@ mod tests {
     }
 
     #[test]
-    fn methods_that_scale_by_mass_fall_back_on_pgs_for_a_massless_grain() {
-        // The chain with a massless last disc, over-relaxed: `Pgs` moves the first two discs
-        // 0.25 apart each and the massless one out to touch; the dual methods and `Fire`
-        // cannot scale by a zero mass and must give `Pgs`'s answer, bit for bit.
-        let (r, m) = ([1.0; 3], [1.0, 1.0, 0.0]);
-        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
-        let run = |method| {
-            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+    fn methods_that_scale_by_mass_leave_a_massless_grains_pairs_to_pgs() {
+        // The chain with a massless last disc, over-relaxed. The massless disc moves no other,
+        // so the first two reach what they reach without it, bit for bit (their pair's
+        // separation too), and `Pgs` then pushes the massless disc out to touch. Except for
+        // `Fire` (whose inertia overshoots), that is −0.25, 1.75, 3.75, as `Pgs` on the whole
+        // chain has it.
+        let r = [1.0; 3];
+        let x0 = [DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let run = |method, m: &[f64]| {
+            let n = m.len();
+            let (mut x, mut d) = (x0[..n].to_vec(), vec![DVec2::ZERO; n]);
             let p = RelaxParams {
                 method,
                 ..RelaxParams::jacobi(1e-12, 10_000, 1.5)
             };
             let mut relaxer = Relaxer::new();
-            let rep = relaxer.relax(&mut x, &mut d, &r, &m, &ContactList::all_pairs(3), &p);
-            let mu = relaxer.separations().1.to_vec();
-            (x, d, rep, mu)
+            let list = ContactList::all_pairs(n);
+            let rep = relaxer.relax(&mut x, &mut d, &r[..n], m, &list, &p);
+            let (pairs, mu) = relaxer.separations();
+            if method != Method::Fire || n == 3 {
+                assert_eq!(
+                    pairs,
+                    &list.pairs[..],
+                    "{method:?}: the whole list's separations"
+                );
+            }
+            (x, d, rep, mu.to_vec())
         };
-        let pgs = run(Method::Pgs);
-        assert!(pgs.2.converged);
-        for (k, want) in [-0.25, 1.75, 3.75].into_iter().enumerate() {
-            assert!((pgs.0[k].x - want).abs() < 1e-11, "{:?}", pgs.0);
+        for method in [
+            Method::Pgs,
+            Method::Mprgp,
+            Method::InteriorPoint,
+            Method::Fire,
+        ] {
+            let (x, d, rep, mu) = run(method, &[1.0, 1.0, 0.0]);
+            assert!(
+                rep.converged && rep.max_overlap <= 1e-12,
+                "{method:?}: {rep:?}"
+            );
+            assert!((x[2].x - x[1].x - 2.0).abs() < 1e-11, "{method:?}: {x:?}");
+            assert_eq!((d[0] + d[1]).length(), 0.0, "{method:?}: momentum");
+            if method != Method::Fire {
+                for (k, want) in [-0.25, 1.75, 3.75].into_iter().enumerate() {
+                    assert!((x[k].x - want).abs() < 1e-11, "{method:?}: {x:?}");
+                }
+            }
+            if method == Method::Pgs {
+                continue;
+            }
+            let (x2, d2, rep2, mu2) = run(method, &[1.0, 1.0]);
+            assert_eq!((&x[..2], &d[..2]), (&x2[..], &d2[..]), "{method:?}");
+            if method != Method::Fire {
+                assert_eq!(mu[0], mu2[0], "{method:?}: pair (0, 1)");
+            }
+            // The massless disc's pairs took sweeps of their own.
+            assert!(rep.iterations > rep2.iterations, "{method:?}: {rep:?}");
         }
+    }
+
+    #[test]
+    fn a_kept_split_follows_the_grains_that_are_massless() {
+        // One relaxer and one list; the massless disc moves from the end of the chain to its
+        // start. The second call must split at the new massless disc, as a fresh relaxer does.
+        let r = [1.0; 3];
+        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let list = ContactList::all_pairs(3);
         for method in [Method::Mprgp, Method::InteriorPoint, Method::Fire] {
-            assert_eq!(run(method), pgs, "{method:?}");
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+            };
+            let call = |relaxer: &mut Relaxer<DVec2>, m: &[f64]| {
+                let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+                let rep = relaxer.relax(&mut x, &mut d, &r, m, &list, &p);
+                (x, d, rep)
+            };
+            let mut kept = Relaxer::new();
+            call(&mut kept, &[1.0, 1.0, 0.0]);
+            let moved = call(&mut kept, &[0.0, 1.0, 1.0]);
+            assert!(moved.2.converged, "{method:?}: {:?}", moved.2);
+            assert_eq!(
+                moved,
+                call(&mut Relaxer::new(), &[0.0, 1.0, 1.0]),
+                "{method:?}"
+            );
         }
     }
 
@@ -1369,6 +1622,41 @@ mod tests {
     }
 
     #[test]
+    fn a_continued_call_carries_the_massive_pairs_separations_and_not_the_massless_ones() {
+        // Equal discs of radius 1, disc 2 massless, every pair listed. The first call separates
+        // (0, 1) by 0.5 and then pushes disc 2 out by 0.75. Disc 2 is put back 0.25 into disc
+        // 1 and the list rebuilt: the continued call pushes it out by 0.25 again. The next warm
+        // start holds the step's 0.5 for the massive pair, as for every dual method, and only
+        // the call's own 0.25 for the massless disc's pair, as for `Pgs`.
+        for method in [Method::Mprgp, Method::InteriorPoint] {
+            let (r, m) = ([1.0; 3], [1.0, 1.0, 0.0]);
+            let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+            let p = RelaxParams {
+                method,
+                warm_start: 1.0,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+            };
+            let mut relaxer = Relaxer::new();
+            let mut d = vec![DVec2::ZERO; 3];
+            let first = ContactList::all_pairs(3);
+            assert!(relaxer.relax(&mut x, &mut d, &r, &m, &first, &p).converged);
+            let (_, mu) = relaxer.separations();
+            for (got, want) in mu.iter().zip([0.5, 0.0, 0.75]) {
+                assert!((got - want).abs() < 1e-9, "{method:?}: {mu:?}");
+            }
+            x[2] = x[1] + DVec2::new(1.75, 0.0);
+            let rebuilt = ContactList::all_pairs(3);
+            let rep = relaxer.relax_continued(&mut x, &mut d, &r, &m, &rebuilt, &p);
+            assert!(rep.converged, "{method:?}");
+            let (pairs, mu) = relaxer.separations();
+            assert_eq!(pairs, &rebuilt.pairs[..]);
+            for (got, want) in mu.iter().zip([0.5, 0.0, 0.25]) {
+                assert!((got - want).abs() < 1e-9, "{method:?}: {mu:?}");
+            }
+        }
+    }
+
+    #[test]
     fn the_warm_start_and_the_pattern_share_the_lists_pairs() {
         // Three discs in a row, each overlapping the next: every method keeps separations.
         for method in [Method::Pgs, Method::Apgd, Method::InteriorPoint] {
@@ -1510,8 +1798,17 @@ mod parity {
 
     #[test]
     fn one_and_two_threads_agree_bit_for_bit() {
-        let (x0, r, m) = cluster(5000);
-        for method in Method::ALL {
+        let (x0, r, mut m) = cluster(5000);
+        // Then with some grains massless: the mass-scaled methods split the list at them.
+        let cases = Method::ALL.into_iter().map(|method| (method, false)).chain(
+            [Method::Mprgp, Method::InteriorPoint, Method::Fire].map(|method| (method, true)),
+        );
+        for (method, massless) in cases {
+            if massless {
+                for k in (0..m.len()).step_by(97) {
+                    m[k] = 0.0;
+                }
+            }
             let (x1, d1, rep1) = relax_on(1, method, &x0, &r, &m);
             let (x2, d2, rep2) = relax_on(2, method, &x0, &r, &m);
             assert_eq!(rep1, rep2, "{method:?}");
