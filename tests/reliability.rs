@@ -72,17 +72,26 @@ fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d(
         "interior_point",
         "fire",
     ];
+    let small = [40, 160, 320];
     let runs = solvers
         .iter()
-        .map(|&s| ("colony_small_2d.json", Some(s)))
+        .map(|&s| ("colony_small_2d.json", Some(s), small))
         .chain([
-            ("colony_small_3d.json", None),
-            ("colony_small_2d_bipolar.json", None),
+            ("colony_small_3d.json", None, small),
+            ("colony_small_2d_bipolar.json", None, small),
+            // Its growth layer pauses buds at radius 0, and `interior_point` splits the
+            // massless grains' pairs off to `pgs`, with a warm start of their own. Of its 144
+            // steps to `t = 9`, those from step 100 (`t = 6.25`, a budding) on hold massless
+            // buds.
+            ("yeast_colony_2d_nutrients.json", None, [40, 100, 120]),
         ]);
-    for (file, solver) in runs {
-        let text = with_checkpoints(file, 40, |s| {
+    for (file, solver, steps) in runs {
+        let text = with_checkpoints(file, 20, |s| {
             if let Some(solver) = solver {
                 s["relaxation"]["solver"] = solver.into();
+            }
+            if file.contains("nutrients") {
+                s["time"]["t_end"] = 9.0.into();
             }
         });
         let file = &format!(
@@ -91,7 +100,7 @@ fn resuming_from_any_checkpoint_is_bit_identical_with_every_solver_in_2d_and_3d(
         );
         let scen = write(tmp.path(), file, &text);
         let whole = run_to_end(tmp.path(), &scen, &format!("{file}-whole"));
-        for step in [40, 160, 320] {
+        for step in steps {
             let cp = whole.join(format!("checkpoints/checkpoint_{step:08}.json"));
             let out = tmp.path().join(format!("{file}-from-{step}"));
             let o = resume_into(tmp.path(), &cp, &out);
