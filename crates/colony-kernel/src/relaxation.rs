@@ -604,7 +604,8 @@ impl<V: Vector> Relaxer<V> {
             mu[p as usize] = m;
         }
         let mut report = heavy;
-        if heavy.converged && !heavy.outran {
+        // (A `Fire` call that outran its allowance has not converged: the caller calls again.)
+        if heavy.converged {
             self.mu = pick(&mu, &split.touching_index);
             self.mu_pairs = Arc::clone(&split.touching.pairs);
             let pgs = RelaxParams {
@@ -1322,6 +1323,62 @@ mod tests {
     }
 
     #[test]
+    fn massless_grains_alone_are_left_wholly_to_pgs() {
+        // Two massless discs overlapping by 0.5 share it equally, and a massive disc apart
+        // from them has no pair to solve: each method gives `Pgs`'s answer, bit for bit, with
+        // its sweeps and work.
+        let (r, m) = ([1.0; 3], [0.0, 0.0, 1.0]);
+        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(10.0, 0.0)];
+        let run = |method| {
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+            let p = RelaxParams {
+                method,
+                ..RelaxParams::jacobi(1e-12, 10_000, 1.5)
+            };
+            let rep = Relaxer::new().relax(&mut x, &mut d, &r, &m, &ContactList::all_pairs(3), &p);
+            (x, d, rep)
+        };
+        let pgs = run(Method::Pgs);
+        assert!(pgs.2.converged && pgs.2.iterations > 1, "{:?}", pgs.2);
+        assert!((pgs.0[0].x + 0.25).abs() < 1e-11 && (pgs.0[1].x - 1.75).abs() < 1e-11);
+        for method in [Method::Mprgp, Method::InteriorPoint, Method::Fire] {
+            assert_eq!(run(method), pgs, "{method:?}");
+        }
+    }
+
+    #[test]
+    fn a_kept_split_is_reused_while_its_list_and_massless_grains_stay() {
+        // The interior point keeps its symbolic factorisation for the pairs it was given, so a
+        // split rebuilt on every call would cost one a call.
+        let r = [1.0; 3];
+        let x0 = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        let list = ContactList::all_pairs(3);
+        let p = RelaxParams {
+            method: Method::InteriorPoint,
+            ..RelaxParams::jacobi(1e-12, 10_000, 1.0)
+        };
+        let mut relaxer = Relaxer::new();
+        let mut heavy = Vec::new();
+        for m in [[1.0, 1.0, 0.0], [2.0, 1.0, 0.0], [0.0, 2.0, 1.0]] {
+            let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; 3]);
+            assert!(relaxer.relax(&mut x, &mut d, &r, &m, &list, &p).converged);
+            let split = relaxer
+                .split
+                .as_ref()
+                .expect("a massless grain splits the list");
+            heavy.push(Arc::clone(&split.heavy.pairs));
+        }
+        // New masses, the same massless grain: the same split. Another massless grain: another.
+        assert!(Arc::ptr_eq(&heavy[0], &heavy[1]));
+        assert!(!Arc::ptr_eq(&heavy[1], &heavy[2]));
+        assert_eq!(&heavy[2][..], &[[1, 2]]);
+        // Every mass positive: the split is dropped.
+        let (mut x, mut d) = (x0, vec![DVec2::ZERO; 3]);
+        relaxer.relax(&mut x, &mut d, &r, &[1.0; 3], &list, &p);
+        assert!(relaxer.split.is_none());
+    }
+
+    #[test]
     fn a_kept_split_follows_the_grains_that_are_massless() {
         // One relaxer and one list; the massless disc moves from the end of the chain to its
         // start. The second call must split at the new massless disc, as a fresh relaxer does.
@@ -1382,23 +1439,33 @@ mod tests {
     #[test]
     fn the_dual_methods_and_multilevel_keep_to_their_sweep_budget() {
         let (x0, r, m) = super::parity::cluster(100);
+        // Then with every seventh grain massless, whose pairs the mass-scaled methods leave to
+        // `Pgs`: the two solves share the budget.
+        let mut light = m.clone();
+        for k in (0..light.len()).step_by(7) {
+            light[k] = 0.0;
+        }
         let list = ContactList::new(x0.len(), crate::geometry::grid_pairs(&x0, &r, 1.0));
-        for method in [
-            Method::Apgd,
-            Method::Mprgp,
-            Method::InteriorPoint,
-            Method::Multilevel,
-        ] {
+        let cases = [
+            (Method::Apgd, &m),
+            (Method::Mprgp, &m),
+            (Method::InteriorPoint, &m),
+            (Method::Multilevel, &m),
+            (Method::Mprgp, &light),
+            (Method::InteriorPoint, &light),
+        ];
+        for (method, m) in cases {
+            let split = m == &light;
             for budget in [1, 2, 3, 5, 8, 13, 21, 34, 55, 89, 144] {
                 let (mut x, mut d) = (x0.clone(), vec![DVec2::ZERO; x0.len()]);
                 let p = RelaxParams {
                     method,
                     ..RelaxParams::jacobi(1e-9, budget, 1.0)
                 };
-                let rep = Relaxer::new().relax(&mut x, &mut d, &r, &m, &list, &p);
+                let rep = Relaxer::new().relax(&mut x, &mut d, &r, m, &list, &p);
                 assert!(
                     rep.iterations <= budget,
-                    "{method:?}: {rep:?} over {budget}"
+                    "{method:?}, split {split}: {rep:?} over {budget}"
                 );
                 assert!(
                     rep.converged || rep.iterations == budget,
@@ -1407,7 +1474,7 @@ mod tests {
                 );
                 // The dual methods' work is whole passes over the pairs, at least one an
                 // iteration.
-                if method != Method::Multilevel {
+                if method != Method::Multilevel && !split {
                     let np = list.pairs.len() as u64;
                     assert_eq!(rep.pair_visits % np, 0, "{method:?}");
                     assert!(rep.pair_visits >= np * u64::from(rep.iterations.max(1)));
@@ -1627,8 +1694,13 @@ mod tests {
         // (0, 1) by 0.5 and then pushes disc 2 out by 0.75. Disc 2 is put back 0.25 into disc
         // 1 and the list rebuilt: the continued call pushes it out by 0.25 again. The next warm
         // start holds the step's 0.5 for the massive pair, as for every dual method, and only
-        // the call's own 0.25 for the massless disc's pair, as for `Pgs`.
-        for method in [Method::Mprgp, Method::InteriorPoint] {
+        // the call's own 0.25 for the massless disc's pair, as for `Pgs`. `Apgd` solves every
+        // pair itself, and keeps the step's 1.0 for that pair too.
+        for (method, last) in [
+            (Method::Mprgp, 0.25),
+            (Method::InteriorPoint, 0.25),
+            (Method::Apgd, 1.0),
+        ] {
             let (r, m) = ([1.0; 3], [1.0, 1.0, 0.0]);
             let mut x = vec![DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
             let p = RelaxParams {
@@ -1650,7 +1722,7 @@ mod tests {
             assert!(rep.converged, "{method:?}");
             let (pairs, mu) = relaxer.separations();
             assert_eq!(pairs, &rebuilt.pairs[..]);
-            for (got, want) in mu.iter().zip([0.5, 0.0, 0.25]) {
+            for (got, want) in mu.iter().zip([0.5, 0.0, last]) {
                 assert!((got - want).abs() < 1e-9, "{method:?}: {mu:?}");
             }
         }
