@@ -1379,6 +1379,38 @@ mod tests {
     }
 
     #[test]
+    fn a_split_relaxation_left_holding_a_gap_has_not_converged() {
+        // The chain with a massless last disc, over-relaxed, and a budget one sweep more than
+        // the massive pair needs: `Pgs`'s one sweep pushes the massless disc 1.5 times its
+        // overlap of 0.75 out, so nothing overlaps, but its pair holds a separation across a
+        // gap of 0.375.
+        let r = [1.0; 3];
+        let x0 = [DVec2::ZERO, DVec2::new(1.5, 0.0), DVec2::new(3.0, 0.0)];
+        for method in [Method::Mprgp, Method::InteriorPoint] {
+            let run = |m: &[f64], budget| {
+                let n = m.len();
+                let (mut x, mut d) = (x0[..n].to_vec(), vec![DVec2::ZERO; n]);
+                let p = RelaxParams {
+                    method,
+                    ..RelaxParams::jacobi(1e-12, budget, 1.5)
+                };
+                let list = ContactList::all_pairs(n);
+                Relaxer::new().relax(&mut x, &mut d, &r[..n], m, &list, &p)
+            };
+            let massive = run(&[1.0, 1.0], 10_000);
+            assert!(massive.converged);
+            let rep = run(&[1.0, 1.0, 0.0], massive.iterations + 1);
+            assert_eq!(rep.iterations, massive.iterations + 1, "{method:?}");
+            assert!(rep.max_overlap <= 1e-12, "{method:?}: {rep:?}");
+            assert!(
+                (rep.max_held_gap - 0.375).abs() < 1e-9,
+                "{method:?}: {rep:?}"
+            );
+            assert!(!rep.converged, "{method:?}: {rep:?}");
+        }
+    }
+
+    #[test]
     fn a_kept_split_follows_the_grains_that_are_massless() {
         // One relaxer and one list; the massless disc moves from the end of the chain to its
         // start. The second call must split at the new massless disc, as a fresh relaxer does.
