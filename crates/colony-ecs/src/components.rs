@@ -122,3 +122,33 @@ pub struct Budding<V: Vector> {
 
 // The point of `Lineage`'s sentinels.
 const _: () = assert!(std::mem::size_of::<Lineage>() == 24);
+
+#[cfg(test)]
+mod tests {
+    use super::Lineage;
+
+    #[test]
+    fn lineages_compare_by_what_they_say_not_by_their_sentinels() {
+        // A founder's birth time is stored as NaN, which a derived `==` would call unequal to
+        // itself.
+        let founder = Lineage::new(None, 0, None);
+        assert_eq!(founder, founder);
+        assert_eq!(founder, Lineage::new(None, 0, None));
+        let bud = Lineage::new(Some(3), 1, Some(2.5));
+        assert_eq!(
+            (bud.parent(), bud.generation(), bud.birth_time()),
+            (Some(3), 1, Some(2.5))
+        );
+        assert_eq!(bud, Lineage::new(Some(3), 1, Some(2.5)));
+        for other in [
+            Lineage::new(Some(4), 1, Some(2.5)),
+            Lineage::new(Some(3), 2, Some(2.5)),
+            Lineage::new(Some(3), 1, Some(2.75)),
+            Lineage::new(None, 1, Some(2.5)),
+            Lineage::new(Some(3), 1, None),
+        ] {
+            assert_ne!(bud, other);
+        }
+        assert_eq!((founder.parent(), founder.birth_time()), (None, None));
+    }
+}

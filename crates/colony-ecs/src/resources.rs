@@ -398,3 +398,67 @@ impl<V: Vector> Default for SeriesBuffer<V> {
         Self { rows: Vec::new() }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Clock, ContactBuild, ContactParams, TimeParams};
+    use colony_kernel::DVec2;
+
+    #[test]
+    fn steps_land_on_their_products_and_the_last_on_the_end() {
+        // 0.25 to 1.0 in steps of 0.3: 0.55, 0.85, then a short last step to 1.0.
+        let t = TimeParams {
+            dt: 0.3,
+            t_start: 0.25,
+            t_end: 1.0,
+            steps: 3,
+        };
+        assert_eq!(t.time_at(0), 0.25);
+        assert_eq!(t.time_at(1), 0.25 + 0.3);
+        assert_eq!(t.time_at(2), 0.25 + 2.0 * 0.3);
+        assert_eq!(t.time_at(3), 1.0);
+        assert_eq!(t.time_at(4), 1.0);
+        let clock = Clock {
+            step: 3,
+            time: t.time_at(3),
+            previous: t.time_at(2),
+        };
+        assert_eq!(clock.dt(), 1.0 - (0.25 + 2.0 * 0.3));
+    }
+
+    #[test]
+    fn the_list_is_stale_once_a_grain_moves_and_grows_past_half_the_skin() {
+        // A skin of a quarter of the largest radius, 2: 0.5, so each grain may use 0.25.
+        let skin = ContactParams {
+            grid: true,
+            skin_fraction: 0.25,
+            largest_radius: 2.0,
+        }
+        .skin();
+        assert_eq!(skin, 0.5);
+        let build = ContactBuild {
+            positions: vec![DVec2::ZERO, DVec2::new(5.0, 0.0)],
+            radii: vec![1.0, 1.5],
+            rebuilds: 1,
+        };
+        let check = |x1: DVec2, r1: f64| {
+            let (x, r) = ([DVec2::ZERO, x1], [1.0, r1]);
+            (build.stale(&x, &r, skin), build.allowance(&x, &r, skin))
+        };
+        // Unmoved: a quarter left. Moved 0.1 and grown 0.1: 0.05 left.
+        assert_eq!(check(DVec2::new(5.0, 0.0), 1.5), (false, 0.25));
+        let (stale, left) = check(DVec2::new(5.0, 0.1), 1.6);
+        assert!(!stale && (left - 0.05).abs() < 1e-12, "{left}");
+        // Exactly half the skin is not more than it: not stale, nothing left.
+        assert_eq!(check(DVec2::new(4.75, 0.0), 1.5), (false, 0.0));
+        // A shrinking grain uses nothing; moving 0.3 (more than 0.25) makes the list stale.
+        assert_eq!(check(DVec2::new(5.0, 0.0), 1.0), (false, 0.25));
+        assert_eq!(check(DVec2::new(4.7, 0.0), 1.5), (true, 0.0));
+        // Grown by 0.3 in place: stale too.
+        assert_eq!(check(DVec2::new(5.0, 0.0), 1.8), (true, 0.0));
+        // Another grain count: stale, with nothing left.
+        let three = [DVec2::ZERO; 3];
+        assert!(build.stale(&three, &[1.0; 3], skin));
+        assert_eq!(build.allowance(&three, &[1.0; 3], skin), 0.0);
+    }
+}
