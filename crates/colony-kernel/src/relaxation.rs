@@ -573,15 +573,6 @@ impl<V: Vector> Relaxer<V> {
         self.mu = pick(&mu, &split.heavy_index);
         self.mu_pairs = Arc::clone(&split.heavy.pairs);
         let heavy = match params.method {
-            _ if split.heavy.pairs.is_empty() => RelaxReport {
-                iterations: 0,
-                max_overlap: 0.0,
-                worst_pair: None,
-                max_held_gap: 0.0,
-                pair_visits: 0,
-                converged: true,
-                outran: false,
-            },
             Method::Fire => crate::fire::relax(
                 &mut self.fire,
                 positions,
