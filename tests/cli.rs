@@ -536,3 +536,55 @@ fn bench_writes_every_part_with_measured_numbers() {
         assert_eq!(last[2], "64", "{solver}: {last:?}");
     }
 }
+
+#[test]
+fn log_levels_follow_the_flags_and_rust_log_overrides_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write(
+        tmp.path(),
+        "short.json",
+        &paper_text().replace("\"t_end\": 1.0", "\"t_end\": 0.01"),
+    );
+    // The run's one info line: "paper_two_grains: 10 steps, 2 grains, plan …".
+    let stderr = |flags: &[&str], rust_log: Option<&str>| {
+        let out = tmp
+            .path()
+            .join(format!("o{}", flags.len() + rust_log.map_or(0, str::len)));
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_colony"));
+        cmd.current_dir(tmp.path()).env_remove("RUST_LOG");
+        cmd.args(flags)
+            .args(["run", &file, "--force", "--out"])
+            .arg(&out);
+        if let Some(v) = rust_log {
+            cmd.env("RUST_LOG", v);
+        }
+        let o = cmd.output().expect("the colony binary runs");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{flags:?} {rust_log:?}: {err}");
+        err
+    };
+    let info = |err: &str| err.contains("INFO") && err.contains("10 steps, 2 grains");
+    assert!(!info(&stderr(&[], None)), "warnings only by default");
+    assert!(info(&stderr(&["-v"], None)), "-v logs info");
+    assert!(
+        !info(&stderr(&["-v"], Some("colony_cli=warn"))),
+        "RUST_LOG overrides -v"
+    );
+    assert!(
+        info(&stderr(&[], Some("colony_cli=info"))),
+        "RUST_LOG names a target"
+    );
+    assert!(
+        info(&stderr(&["-q"], Some("info"))),
+        "a bare level is the default"
+    );
+    assert!(
+        info(&stderr(&["-v"], Some(" "))),
+        "an empty RUST_LOG is unset"
+    );
+    let bad = stderr(&["-v"], Some("colony_cli=loud"));
+    assert!(
+        bad.contains("RUST_LOG=\"colony_cli=loud\" is not a log filter") && info(&bad),
+        "a bad RUST_LOG is reported and the flags kept: {bad}"
+    );
+}

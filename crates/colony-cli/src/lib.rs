@@ -58,7 +58,7 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
-    /// More log output (-v: debug, -vv: trace); `RUST_LOG` overrides.
+    /// More log output (-v: info, -vv: debug, -vvv: trace); `RUST_LOG` overrides.
     #[arg(short, long, global = true, action = clap::ArgAction::Count)]
     pub verbose: u8,
     /// Only errors.
@@ -215,22 +215,39 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// Logs go to stderr through `tracing`: warnings by default, `-v` info, `-vv` debug, `-q` errors
-/// only; `RUST_LOG` overrides.
+/// Logs go to stderr through `tracing`: warnings by default, `-v` info, `-vv` debug, `-vvv`
+/// trace, `-q` errors only. A non-empty `RUST_LOG` overrides them, as a list of `target=level`
+/// directives and a bare default level (`colony_cli=debug,info`), which `tracing-subscriber`'s
+/// [`Targets`](tracing_subscriber::filter::Targets) parses without the regex engine of its
+/// `EnvFilter`; a value it cannot parse is reported and the flags' level kept. Colours only on
+/// a terminal.
 fn init_logging(verbose: u8, quiet: bool) {
+    use tracing_subscriber::filter::{LevelFilter, Targets};
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let level = match (quiet, verbose) {
-        (true, _) => "error",
-        (false, 0) => "warn",
-        (false, 1) => "info",
-        (false, 2) => "debug",
-        _ => "trace",
+        (true, _) => LevelFilter::ERROR,
+        (false, 0) => LevelFilter::WARN,
+        (false, 1) => LevelFilter::INFO,
+        (false, 2) => LevelFilter::DEBUG,
+        _ => LevelFilter::TRACE,
     };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let mut filter = Targets::new().with_default(level);
+    match std::env::var("RUST_LOG") {
+        Ok(directives) if !directives.trim().is_empty() => match directives.parse::<Targets>() {
+            Ok(parsed) => filter = parsed,
+            Err(e) => eprintln!(
+                "warning: RUST_LOG={directives:?} is not a log filter ({e}); kept {level}"
+            ),
+        },
+        _ => {}
+    }
     let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .without_time()
+        .finish()
+        .with(filter)
         .try_init();
 }
 
