@@ -222,6 +222,18 @@ mod tests {
     }
 
     #[test]
+    fn fitted_order_leaves_out_points_with_no_logarithm() {
+        // An error of exactly zero (a step that lands on the answer) and a step of zero have no
+        // logarithm; either would make the slope infinite or NaN.
+        let mut pts: Vec<(f64, f64)> = [1e-1, 1e-2, 1e-3]
+            .iter()
+            .map(|&h: &f64| (h, 3.0 * h * h))
+            .collect();
+        pts.extend([(0.05, 0.0), (0.0, 1.0), (-0.1, 1.0), (0.2, -1.0)]);
+        assert!((fitted_order(&pts) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
     fn richardson_recovers_the_order_and_limit_of_a_power_law() {
         // A quantity rising to 0.86 like dt^0.6, sampled at four halvings (the coarsest is
         // not used).
@@ -253,5 +265,23 @@ mod tests {
         );
         assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.15)]), None);
         assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.0)]), None);
+        // Differences that stay the same (order 0: no limit), and one difference of zero.
+        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.2)]), None);
+        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.0), (0.4, 1.1)]), None);
+        // Three values at one step size: no ratio, though the differences shrink.
+        assert_eq!(richardson(&[(0.1, 1.0), (0.1, 1.1), (0.1, 1.3)]), None);
+    }
+
+    #[test]
+    fn richardson_leaves_out_points_it_cannot_use() {
+        let law = |h: f64| 0.86 - 0.3 * h.powf(0.6);
+        let mut pts: Vec<(f64, f64)> = [0.125, 0.0625, 0.03125]
+            .iter()
+            .map(|&h| (h, law(h)))
+            .collect();
+        let clean = richardson(&pts).expect("a power law extrapolates");
+        // A step of zero and a value that is not finite (a run that failed) are not samples.
+        pts.extend([(0.0, 0.5), (-0.01, 0.5), (0.015625, f64::NAN)]);
+        assert_eq!(richardson(&pts), Some(clean));
     }
 }
