@@ -498,7 +498,6 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
         legend: Legend::LowerLeft,
     };
     plot::save_panels(&out.join("scaling.png"), (1400, 600), (1, 2), &[time, rate])
-        .map_err(|e| CliError::Io(format!("scaling.png: {e}")))
 }
 
 fn packing(n: usize, out: &Path) -> Result<(), CliError> {
@@ -621,7 +620,6 @@ fn colony(scene: &Path, solvers: &[Solver], budget_s: f64, out: &Path) -> Result
         },
     ];
     plot::save_panels(&out.join("colony.png"), (1400, 600), (1, 2), &panels)
-        .map_err(|e| CliError::Io(format!("colony.png: {e}")))
 }
 
 /// Per step: grains, iterations, wall seconds.

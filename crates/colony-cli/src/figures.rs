@@ -48,21 +48,6 @@ fn series(trace: &Trace, f: impl Fn(&crate::simulate::Row) -> f64) -> Vec<(f64, 
     trace.rows.iter().map(|r| (r.time, f(r))).collect()
 }
 
-fn png(
-    path: &Path,
-    size: (u32, u32),
-    draw: impl FnOnce(&plot::Area<'_>) -> plot::PlotResult,
-) -> Result<(), CliError> {
-    let tmp = crate::output::temporary_name(path);
-    {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| CliError::Io(e.to_string()))?;
-        draw(&root).map_err(CliError::Io)?;
-        root.present().map_err(|e| CliError::Io(e.to_string()))?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))
-}
-
 fn discs_at(trace: &Trace, t: f64) -> Vec<Disc> {
     let row = trace
         .rows
@@ -163,7 +148,7 @@ fn figure_1(
         ],
         ..Panel::default()
     };
-    png(&out.join("fig1.png"), (1400, 1000), |root| {
+    plot::save_png(&out.join("fig1.png"), (1400, 1000), |root| {
         let areas = root.split_evenly((2, 2));
         draw_panel(&areas[0], &panel_a)?;
         draw_panel(&areas[1], &panel_b)?;
@@ -260,7 +245,6 @@ fn figure_3(
         (1, 2),
         &[panel_a, panel_b],
     )
-    .map_err(CliError::Io)
 }
 
 /// Time steps of the paper's Fig. 4 sweep.
@@ -428,7 +412,6 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         (2, 2),
         &[panel_a, panel_b, panel_c, panel_d],
     )
-    .map_err(CliError::Io)
 }
 
 /// Final centre-of-mass error against dt for both weightings in 2-D and 3-D; writes
@@ -500,7 +483,6 @@ fn convergence(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<Strin
         log_y: true,
         legend: Legend::LowerRight,
     };
-    plot::save_panels(&out.join("convergence.png"), (1000, 700), (1, 1), &[panel])
-        .map_err(CliError::Io)?;
+    plot::save_panels(&out.join("convergence.png"), (1000, 700), (1, 1), &[panel])?;
     Ok(report)
 }

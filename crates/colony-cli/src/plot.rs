@@ -366,7 +366,45 @@ pub fn draw_discs(area: &Area<'_>, title: &str, caption: &str, discs: &[Disc]) -
     Ok(())
 }
 
-/// Draws discs into a new 900 × 900 PNG at `path`, through a temporary file and a rename.
+/// Draws a picture of `size` pixels, on white, and writes it to `path` as an 8-bit RGB PNG.
+///
+/// The picture is drawn into memory, encoded by the `png` crate and written through
+/// [`crate::output::write_atomic`]: a drawing that fails leaves no file, and an earlier picture
+/// at `path` is replaced whole or not at all. (Plotters' own file encoder would pull in the
+/// whole `image` crate for this one format.)
+///
+/// # Errors
+/// [`crate::CliError::Io`], naming `path`: the drawing's error, the encoder's, or the file's.
+pub fn save_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area<'_>) -> PlotResult,
+) -> Result<(), crate::CliError> {
+    let fail = |e: String| crate::CliError::Io(format!("{}: {e}", path.display()));
+    register_font();
+    let mut pixels = vec![0_u8; 3 * size.0 as usize * size.1 as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err).map_err(fail)?;
+        draw(&root).map_err(fail)?;
+        root.present().map_err(err).map_err(fail)?;
+    }
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, size.0, size.1);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    // What plotters' encoder (the `image` crate's default) set: the pictures keep their bytes.
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::FilterType::Sub);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    encoder
+        .write_header()
+        .and_then(|mut w| w.write_image_data(&pixels))
+        .map_err(|e| fail(format!("cannot encode the picture: {e}")))?;
+    crate::output::write_atomic(path, &bytes)
+}
+
+/// Draws discs into a new 900 × 900 PNG at `path` ([`save_png`]).
 ///
 /// # Errors
 /// [`crate::CliError::Io`] if the picture cannot be drawn or written.
@@ -376,35 +414,28 @@ pub fn save_discs(
     caption: &str,
     discs: &[Disc],
 ) -> Result<(), crate::CliError> {
-    let io = crate::CliError::Io;
-    let tmp = crate::output::temporary_name(path);
-    {
-        let root = BitMapBackend::new(&tmp, (900, 900)).into_drawing_area();
-        draw_discs(&root, title, caption, discs).map_err(io)?;
-        root.present()
-            .map_err(|e| crate::CliError::Io(e.to_string()))?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| crate::CliError::Io(format!("{}: {e}", path.display())))
+    save_png(path, (900, 900), |root| {
+        draw_discs(root, title, caption, discs)
+    })
 }
 
-/// Draws panels in a grid into a new PNG of `size` pixels.
+/// Draws panels in a grid into a new PNG of `size` pixels at `path` ([`save_png`]).
 ///
 /// # Errors
-/// The drawing backend's error, as text.
+/// [`crate::CliError::Io`] if the picture cannot be drawn or written.
 pub fn save_panels(
     path: &Path,
     size: (u32, u32),
     grid: (usize, usize),
     panels: &[Panel],
-) -> PlotResult {
-    register_font();
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let areas = root.split_evenly(grid);
-    for (area, panel) in areas.iter().zip(panels) {
-        draw_panel(area, panel)?;
-    }
-    root.present().map_err(err)
+) -> Result<(), crate::CliError> {
+    save_png(path, size, |root| {
+        let areas = root.split_evenly(grid);
+        for (area, panel) in areas.iter().zip(panels) {
+            draw_panel(area, panel)?;
+        }
+        Ok(())
+    })
 }
 
 /// A colour per generation, cycling through [`PALETTE`] (for a handful of series).

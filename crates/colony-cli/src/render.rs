@@ -159,7 +159,5 @@ pub fn series_plots(text: &str, source: &Path, path: &Path) -> Result<(), CliErr
         panel("largest overlap (zeros not drawn)", "max overlap", ov, true),
         panel("relaxation sweeps per step", "sweeps", it, false),
     ];
-    let tmp = crate::output::temporary_name(path);
-    plot::save_panels(&tmp, (1200, 800), (2, 2), &panels).map_err(CliError::Io)?;
-    std::fs::rename(&tmp, path).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))
+    plot::save_panels(path, (1200, 800), (2, 2), &panels)
 }

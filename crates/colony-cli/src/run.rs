@@ -6,7 +6,6 @@ use std::time::Instant;
 use colony_ecs::{GrainState, Simulation, StepFailure};
 use colony_kernel::{DVec2, DVec3, Vector};
 use colony_scenario::Scenario;
-use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::CliError;
@@ -452,7 +451,6 @@ pub fn draw_colony<V: Vector>(
     time: f64,
     grains: &[GrainState<V>],
 ) -> Result<(), CliError> {
-    let io = |e: String| CliError::Io(e);
     let max_generation = grains.iter().map(|g| g.generation).max().unwrap_or(0);
     let discs: Vec<Disc> = grains
         .iter()
@@ -468,23 +466,15 @@ pub fn draw_colony<V: Vector>(
     } else {
         ""
     };
-    let picture = path;
-    let tmp = crate::output::temporary_name(picture);
-    {
-        let root = BitMapBackend::new(&tmp, (900, 900)).into_drawing_area();
-        plot::draw_discs(
-            &root,
-            &format!("{name}{projection}"),
-            &format!(
-                "t = {time}, {} grains, coloured by generation (dark: 0, yellow: {max_generation})",
-                grains.len()
-            ),
-            &discs,
-        )
-        .map_err(io)?;
-        root.present().map_err(|e| io(e.to_string()))?;
-    }
-    std::fs::rename(&tmp, picture).map_err(|e| CliError::Io(format!("{}: {e}", picture.display())))
+    plot::save_discs(
+        path,
+        &format!("{name}{projection}"),
+        &format!(
+            "t = {time}, {} grains, coloured by generation (dark: 0, yellow: {max_generation})",
+            grains.len()
+        ),
+        &discs,
+    )
 }
 
 /// `series.png`: the plots of `colony render`, from the `series.csv` just written.

@@ -470,10 +470,12 @@ fn write_outputs(out: &Path, paths: &[String], rows: &[StudyRow]) -> Result<(), 
             legend: legends[1],
         },
     ];
-    let png = out.join("work_precision.png");
-    let tmp = crate::output::temporary_name(&png);
-    plot::save_panels(&tmp, (1400, 600), (1, 2), &panels).map_err(CliError::Io)?;
-    std::fs::rename(&tmp, &png).map_err(|e| CliError::Io(format!("{}: {e}", png.display())))
+    plot::save_panels(
+        &out.join("work_precision.png"),
+        (1400, 600),
+        (1, 2),
+        &panels,
+    )
 }
 
 /// The packing fraction averaged over the seeds at each `dt`, for every combination of the other
