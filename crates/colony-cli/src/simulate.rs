@@ -155,9 +155,9 @@ pub fn fitted_order(points: &[(f64, f64)]) -> f64 {
         .collect();
     let n = logs.len() as f64;
     let mx = logs.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = logs.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = logs.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    // The slope Σ (x − x̄)(y − ȳ) / Σ (x − x̄)², where Σ (x − x̄) = 0 drops ȳ.
+    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * p.1).sum();
+    let sxx: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
     sxy / sxx
 }
 
@@ -252,6 +252,19 @@ mod tests {
         assert!((order - 0.6).abs() < 1e-9, "order {order}");
         assert!((limit - 0.86).abs() < 1e-12, "limit {limit}");
         assert_eq!(finest, pts[3].1);
+    }
+
+    #[test]
+    fn richardson_takes_a_ratio_constant_to_a_billionth_of_itself() {
+        let law = |h: f64| 0.86 - 0.3 * h.powf(0.6);
+        // h₂ / h₁ = 2 + 1e-9 is off the ratio h₁ / h = 2 by half a billionth of it, so
+        // accepted; 2 + 1e-8, off by 5e-9 of it, is not.
+        let near = 0.4 + 2e-10;
+        let pts = [(0.1, law(0.1)), (0.2, law(0.2)), (near, law(near))];
+        assert!(richardson(&pts).is_some());
+        let far = 0.4 + 2e-9;
+        let pts = [(0.1, law(0.1)), (0.2, law(0.2)), (far, law(far))];
+        assert_eq!(richardson(&pts), None);
     }
 
     #[test]
