@@ -545,11 +545,11 @@ fn log_levels_follow_the_flags_and_rust_log_overrides_them() {
         "short.json",
         &paper_text().replace("\"t_end\": 1.0", "\"t_end\": 0.01"),
     );
-    // The run's one info line: "paper_two_grains: 10 steps, 2 grains, plan …".
+    // The run's one info line: "paper-two-grains: 10 steps, 2 grains, plan …".
+    let runs = std::cell::Cell::new(0);
     let stderr = |flags: &[&str], rust_log: Option<&str>| {
-        let out = tmp
-            .path()
-            .join(format!("o{}", flags.len() + rust_log.map_or(0, str::len)));
+        runs.set(runs.get() + 1);
+        let out = tmp.path().join(format!("o{}", runs.get()));
         let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_colony"));
         cmd.current_dir(tmp.path()).env_remove("RUST_LOG");
         cmd.args(flags)

@@ -278,8 +278,8 @@ mod tests {
         );
         assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.15)]), None);
         assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.0)]), None);
-        // Differences that stay the same (order 0: no limit), and one difference of zero.
-        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.1), (0.4, 1.2)]), None);
+        // Differences that stay the same, exactly (order 0: no limit), and one of zero.
+        assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.5), (0.4, 2.0)]), None);
         assert_eq!(richardson(&[(0.1, 1.0), (0.2, 1.0), (0.4, 1.1)]), None);
         // Three values at one step size: no ratio, though the differences shrink.
         assert_eq!(richardson(&[(0.1, 1.0), (0.1, 1.1), (0.1, 1.3)]), None);
