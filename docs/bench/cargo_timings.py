@@ -6,9 +6,9 @@
 
 For each report (one per cargo command: clippy's first, then the test build's): the number of
 units, the sum of their durations in CPU-seconds (each unit is one rustc process; on 2 cores the
-wall time is about half the sum), the share of units built only for the host (proc macros, the
-crates they are built from, build scripts: what `[profile.dev.package]` in `Cargo.toml` sets to
-opt-level 0), and the slowest units.
+wall time is about half the sum), the share of units built only for the host (proc macros and
+the crates they are built from, which `[profile.dev.package]` in `Cargo.toml` sets to opt-level
+0, and the build scripts, which it leaves to `package."*"`), and the slowest units.
 """
 import json
 import re
