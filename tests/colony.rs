@@ -5,7 +5,8 @@ mod common;
 
 use colony::cli::simulate::simulate;
 use colony::ecs::{
-    Budding, ContactBuild, Contacts, GrainState, GrainTable, Simulation, StepFailure,
+    Budding, ContactBuild, Contacts, GrainState, GrainTable, RelaxationAudit, Simulation,
+    StepFailure,
 };
 use colony::kernel::{DVec2, DVec3, Vector};
 use colony::scenario::{BudPattern, Detection, Scenario, Solver};
@@ -632,7 +633,7 @@ fn the_relaxation_audit_counts_every_step_and_times_itself() {
         s.time.t_end = 3.0;
         s.relaxation.as_mut().unwrap().solver = solver;
         let mut sim = Simulation::<DVec2>::new(&s).unwrap();
-        sim.enable_relaxation_audit(1e-9);
+        sim.enable_relaxation_audit(RelaxationAudit::new(1e-9));
         let clock = std::time::Instant::now();
         while !sim.is_finished() {
             sim.step().unwrap();
@@ -654,6 +655,34 @@ fn the_relaxation_audit_counts_every_step_and_times_itself() {
         mprgp < 20.0,
         "mprgp: {mprgp} tolerances from least displacement"
     );
+}
+
+#[test]
+fn the_relaxation_audit_counts_the_references_that_stop_short() {
+    // The paper's bud, five steps of its growth: every step opens an overlap, so a reference
+    // with no sweeps to spend stops short on each, and one with the default budget on none.
+    let text = r#"{ "dimension": 2, "time": { "dt": 0.05, "t_start": 0.5, "t_end": 0.75 },
+        "grains": [
+          { "position": [1.0, 0.0], "radius": 0.1 },
+          { "position": [1.1, 0.0], "radius": 0.0,
+            "growth": { "birth_time": 0.5, "mature_time": 0.25, "max_radius": 0.1 } } ],
+        "relaxation": { "tolerance": 1e-10 } }"#;
+    let s = Scenario::from_json(text, "bud.json").unwrap();
+    let unconverged = |max_iterations| {
+        let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+        sim.enable_relaxation_audit(RelaxationAudit {
+            max_iterations,
+            ..RelaxationAudit::new(1e-12)
+        });
+        while !sim.is_finished() {
+            sim.step().unwrap();
+        }
+        let audit = sim.relaxation_audit().unwrap();
+        assert_eq!(audit.steps, 5);
+        audit.unconverged
+    };
+    assert_eq!(unconverged(RelaxationAudit::REFERENCE_BUDGET), 0);
+    assert_eq!(unconverged(0), 5);
 }
 
 #[test]

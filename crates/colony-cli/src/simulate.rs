@@ -1,6 +1,6 @@
 //! In-memory runs, dimension-erased, for figures and studies: no file is written.
 
-use colony_ecs::{GrainState, SeriesRow, Simulation};
+use colony_ecs::{GrainState, RelaxationAudit, SeriesRow, Simulation};
 use colony_kernel::geometry::packing_fraction;
 use colony_kernel::{DVec2, DVec3, Vector};
 use colony_scenario::Scenario;
@@ -80,10 +80,13 @@ fn row<V: Vector>(r: &SeriesRow<V>) -> Row {
     }
 }
 
-fn simulate_in<V: Vector>(scenario: &Scenario, audit: Option<f64>) -> Result<Trace, CliError> {
+fn simulate_in<V: Vector>(
+    scenario: &Scenario,
+    audit: Option<RelaxationAudit>,
+) -> Result<Trace, CliError> {
     let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.to_string()))?;
-    if let Some(tolerance) = audit {
-        sim.enable_relaxation_audit(tolerance);
+    if let Some(audit) = audit {
+        sim.enable_relaxation_audit(audit);
     }
     let mut rows: Vec<Row> = sim.drain_series().iter().map(row).collect();
     let mut failure = None;
@@ -139,9 +142,10 @@ pub fn simulate(scenario: &Scenario) -> Result<Trace, CliError> {
 /// # Errors
 /// [`CliError::Input`] if the scenario cannot be set up.
 pub fn simulate_audited(scenario: &Scenario, tolerance: f64) -> Result<Trace, CliError> {
+    let audit = Some(RelaxationAudit::new(tolerance));
     match scenario.dimension {
-        2 => simulate_in::<DVec2>(scenario, Some(tolerance)),
-        _ => simulate_in::<DVec3>(scenario, Some(tolerance)),
+        2 => simulate_in::<DVec2>(scenario, audit),
+        _ => simulate_in::<DVec3>(scenario, audit),
     }
 }
 
@@ -210,7 +214,35 @@ pub fn richardson(points: &[(f64, f64)]) -> Option<Extrapolation> {
 
 #[cfg(test)]
 mod tests {
-    use super::{Extrapolation, fitted_order, richardson};
+    use super::{Extrapolation, fitted_order, richardson, simulate_in};
+    use colony_ecs::RelaxationAudit;
+    use colony_kernel::DVec2;
+    use colony_scenario::Scenario;
+
+    #[test]
+    fn a_reference_that_stops_short_leaves_no_distance() {
+        // The paper's bud, five steps of its growth: each step opens an overlap, so a reference
+        // with no sweeps to spend stops short every step, and its distance means nothing.
+        let text = r#"{ "dimension": 2, "time": { "dt": 0.05, "t_start": 0.5, "t_end": 0.75 },
+            "grains": [
+              { "position": [1.0, 0.0], "radius": 0.1 },
+              { "position": [1.1, 0.0], "radius": 0.0,
+                "growth": { "birth_time": 0.5, "mature_time": 0.25, "max_radius": 0.1 } } ],
+            "relaxation": { "tolerance": 1e-10 } }"#;
+        let scenario = Scenario::from_json(text, "bud.json").unwrap();
+        let audited = |max_iterations| {
+            let audit = RelaxationAudit {
+                max_iterations,
+                ..RelaxationAudit::new(1e-12)
+            };
+            let trace = simulate_in::<DVec2>(&scenario, Some(audit)).unwrap();
+            assert_eq!(trace.failure, None);
+            trace.least_displacement_distance.unwrap()
+        };
+        let full = audited(RelaxationAudit::REFERENCE_BUDGET);
+        assert!((0.0..1e-9).contains(&full), "distance {full}");
+        assert!(audited(0).is_nan());
+    }
 
     #[test]
     fn fitted_order_recovers_a_power_law() {

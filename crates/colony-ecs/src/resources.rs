@@ -301,10 +301,13 @@ impl<V: Vector> Default for KernelBuffers<V> {
 /// Optional audit of the relaxation (studies insert it): every step, the start state is also
 /// relaxed by `Mprgp` from scratch to `tolerance`, and the largest mass-weighted RMS distance
 /// `√(Σ m |x − x*|² / Σ m)` of the step's answer from that least-displacement answer is kept.
-#[derive(Resource, Clone, Copy, Debug, Default)]
+#[derive(Resource, Clone, Copy, Debug)]
 pub struct RelaxationAudit {
     /// Tolerance of the reference relaxation (a length).
     pub tolerance: f64,
+    /// Sweep budget of the reference relaxation, a step; [`RelaxationAudit::new`] sets
+    /// [`RelaxationAudit::REFERENCE_BUDGET`].
+    pub max_iterations: u32,
     /// Largest mass-weighted RMS distance from the reference answer, over the steps so far.
     pub max_distance: f64,
     /// Steps audited.
@@ -313,6 +316,25 @@ pub struct RelaxationAudit {
     pub unconverged: u64,
     /// Wall time spent on the audit, to leave out of a run's timing.
     pub seconds: f64,
+}
+
+impl RelaxationAudit {
+    /// The reference's default sweep budget: enough for `Mprgp` to reach any tolerance the
+    /// scenes ask for, so that a reference that stops short marks a problem, not a budget.
+    pub const REFERENCE_BUDGET: u32 = 10_000_000;
+
+    /// An audit with a reference tolerance, the default budget, and nothing counted yet.
+    #[must_use]
+    pub const fn new(tolerance: f64) -> Self {
+        Self {
+            tolerance,
+            max_iterations: Self::REFERENCE_BUDGET,
+            max_distance: 0.0,
+            steps: 0,
+            unconverged: 0,
+            seconds: 0.0,
+        }
+    }
 }
 
 /// What this step's relaxation did.

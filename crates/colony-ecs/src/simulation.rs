@@ -499,12 +499,11 @@ impl<V: Vector> Simulation<V> {
         *self.world.resource::<StepStats<V>>()
     }
 
-    /// Turns on the [`RelaxationAudit`] of every later step, with a reference tolerance.
-    pub fn enable_relaxation_audit(&mut self, tolerance: f64) {
-        self.world.insert_resource(RelaxationAudit {
-            tolerance,
-            ..RelaxationAudit::default()
-        });
+    /// Turns on the [`RelaxationAudit`] of every later step: `audit` gives the reference's
+    /// tolerance and budget, and the counts it starts from (usually
+    /// [`RelaxationAudit::new`]'s zeros).
+    pub fn enable_relaxation_audit(&mut self, audit: RelaxationAudit) {
+        self.world.insert_resource(audit);
     }
 
     /// The audit so far, if enabled.

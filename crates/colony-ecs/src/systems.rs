@@ -414,7 +414,7 @@ pub fn relax_overlaps<V: Vector>(
         let mut d = vec![V::ZERO; x.len()];
         let reference = RelaxParams {
             tolerance: audit.tolerance,
-            max_iterations: 10_000_000,
+            max_iterations: audit.max_iterations,
             method: Method::Mprgp,
             warm_start: 0.0,
             ..params.0
