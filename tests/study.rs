@@ -5,7 +5,7 @@ mod common;
 use std::fs;
 use std::path::Path;
 
-use colony::cli::simulate::fitted_order;
+use colony::cli::simulate::{fitted_order, simulate};
 use common::{colony, repo};
 
 const DTS: &str = "time.dt=0.03125,0.015625,0.0078125,0.00390625,0.001953125";
@@ -339,6 +339,13 @@ fn a_malformed_part_is_bad_input_and_an_old_one_merges() {
             "line 1: not a study's header",
         ),
         (
+            // The oldest study's columns end at `dt`: one that stops before it is not a study.
+            "time.dt,steps,wall_time_s,error,reference,max_overlap,momentum,relaxation_iterations\n\
+             0.1,3,1,2e-3,fine_run,0,0,1\n"
+                .to_string(),
+            "line 1: not a study's header",
+        ),
+        (
             format!("{header}\n0.1,3,1,NaN,none,0,0,1,0.1\n"),
             "line 2: 9 fields where the header has 11",
         ),
@@ -368,4 +375,71 @@ fn a_malformed_part_is_bad_input_and_an_old_one_merges() {
         csv,
         format!("{header}\n0.1,3,1,2e-3,fine_run,0e0,0e0,1,0.1,NaN,NaN\n")
     );
+}
+
+#[test]
+fn a_row_is_its_run_and_its_error_is_the_distance_from_the_run_at_a_quarter_of_its_step() {
+    // A small colony has no closed form: its row's error is measured against the same scene at a
+    // quarter of the step. Both runs are repeated here, in this process, and every column the
+    // run gives must be theirs to the bit (outputs are deterministic).
+    let tmp = tempfile::tempdir().unwrap();
+    let o = colony(
+        tmp.path(),
+        &[
+            "study",
+            repo("scenarios/colony_small_2d.json").to_str().unwrap(),
+            "--vary",
+            "time.dt=0.0625",
+            "--vary",
+            "time.t_end=2.5",
+            "--out",
+            "o",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = fs::read_to_string(tmp.path().join("o/study.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let fields: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(lines.next(), None);
+    let col = |name: &str| fields[header.iter().position(|h| *h == name).unwrap()];
+    let num = |name: &str| col(name).parse::<f64>().unwrap();
+
+    let mut s = common::scenario("colony_small_2d.json");
+    s.time.dt = 0.0625;
+    s.time.t_end = 2.5;
+    let run = simulate(&s).unwrap();
+    let mut fine = s.clone();
+    fine.time.dt /= 4.0;
+    let reference = simulate(&fine).unwrap();
+    let error = run
+        .grains
+        .iter()
+        .zip(&reference.grains)
+        .map(|(a, b)| {
+            a.0.iter()
+                .zip(&b.0)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(error > 0.0);
+    assert_eq!(num("error").to_bits(), error.to_bits(), "error");
+    assert_eq!(col("reference"), "fine_run");
+    let last = run.rows.last().unwrap();
+    let momentum = last.momentum.iter().map(|p| p * p).sum::<f64>().sqrt();
+    for (name, expected) in [
+        ("steps", s.steps() as f64),
+        ("max_overlap", last.max_overlap),
+        ("momentum", momentum),
+        ("relaxation_iterations", run.total_iterations as f64),
+        ("dt", 0.0625),
+        ("packing_fraction", run.packing_fraction),
+    ] {
+        assert_eq!(num(name).to_bits(), expected.to_bits(), "{name}");
+    }
+    // Not a relaxation study: no audit, and no distance from least displacement.
+    assert!(num("least_displacement_distance").is_nan());
 }

@@ -687,3 +687,103 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
     let paths: Vec<String> = header[..header.len() - fixed].to_vec();
     write_outputs(out, &paths, &rows)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Shard, StudyRow, Vary, set_path, write_outputs};
+    use crate::plot::PALETTE;
+    use serde_json::json;
+
+    #[test]
+    fn a_variation_needs_a_path_and_a_value() {
+        let v: Vary = "time.dt=0.1,0.05".parse().unwrap();
+        assert_eq!(v.path, "time.dt");
+        assert_eq!(v.values, [json!(0.1), json!(0.05)]);
+        // A word that is not JSON is a string.
+        let v: Vary = "relaxation.solver=mprgp".parse().unwrap();
+        assert_eq!(v.values, [json!("mprgp")]);
+        for bad in ["nonsense", "=0.1", "time.dt=", "time.dt=,,", "="] {
+            let e = bad.parse::<Vary>().unwrap_err();
+            assert!(e.contains("expected PATH=V1,V2"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_shard_is_one_of_its_parts() {
+        assert_eq!("1/3".parse(), Ok(Shard { index: 1, count: 3 }));
+        assert_eq!("3/3".parse(), Ok(Shard { index: 3, count: 3 }));
+        for bad in ["0/3", "4/3", "0/0", "1", "a/3", "1/b", "-1/3"] {
+            let e = bad.parse::<Shard>().unwrap_err();
+            assert!(e.contains("expected I/N"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_path_sets_a_field_an_element_or_a_field_of_an_element() {
+        let mut doc =
+            json!({ "time": { "dt": 0.1 }, "grains": [{ "radius": 1.0 }, { "radius": 2.0 }] });
+        set_path(&mut doc, "time.dt", json!(0.05)).unwrap();
+        set_path(&mut doc, "grains[1].radius", json!(3.0)).unwrap();
+        set_path(&mut doc, "grains[0]", json!({ "radius": 4.0 })).unwrap();
+        // A block the scenario leaves out is made.
+        set_path(&mut doc, "budding.period", json!(1.0)).unwrap();
+        assert_eq!(
+            doc,
+            json!({ "time": { "dt": 0.05 }, "grains": [{ "radius": 4.0 }, { "radius": 3.0 }],
+                    "budding": { "period": 1.0 } })
+        );
+        for (path, expected) in [
+            ("grains[2].radius", "grains[2].radius: no element 2"),
+            ("grains[x]", "grains[x]: bad index"),
+            ("time.dt.x", "time.dt.x: `x` is not inside an object"),
+        ] {
+            let before = doc.clone();
+            let e = set_path(&mut doc, path, json!(0)).unwrap_err();
+            assert_eq!(e, expected);
+            assert_eq!(doc, before, "{path}");
+        }
+    }
+
+    #[test]
+    fn each_variant_is_drawn_in_its_own_colour() {
+        let row = |weighting: &str, dt: f64| StudyRow {
+            values: vec![dt.to_string(), weighting.into()],
+            steps: 10,
+            wall_time_s: dt,
+            error: dt * dt,
+            reference: "closed_form".into(),
+            max_overlap: 0.0,
+            momentum: 0.0,
+            relaxation_iterations: 1,
+            dt,
+            packing_fraction: f64::NAN,
+            least_displacement_distance: f64::NAN,
+        };
+        let rows: Vec<StudyRow> = ["\"end_of_step\"", "\"midpoint\""]
+            .iter()
+            .flat_map(|w| [0.1, 0.05, 0.025].map(|dt| row(w, dt)))
+            .collect();
+        let out = tempfile::tempdir().unwrap();
+        let paths = ["time.dt".to_string(), "relaxation.mass_weighting".into()];
+        write_outputs(out.path(), &paths, &rows).unwrap();
+        let file = std::fs::File::open(out.path().join("work_precision.png")).unwrap();
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size()];
+        let frame = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!(frame.color_type, png::ColorType::Rgb);
+        let count = |c: plotters::style::RGBColor| {
+            pixels[..frame.buffer_size()]
+                .chunks_exact(3)
+                .filter(|p| *p == [c.0, c.1, c.2])
+                .count()
+        };
+        // Both groups' markers and legend swatches, in the first two colours, and no other
+        // (a throwaway print: 98 and 118 pixels of exactly those colours; 216 and 0 when both
+        // groups took the first).
+        let counts = PALETTE.map(count);
+        assert!(counts[0] > 50 && counts[1] > 50, "{counts:?}");
+        assert!(counts[2..].iter().all(|&n| n == 0), "{counts:?}");
+    }
+}
