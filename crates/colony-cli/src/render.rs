@@ -135,6 +135,12 @@ fn shaded_discs(grains: &[Value], field: &str) -> Result<(Vec<Disc>, f64, f64), 
 /// # Errors
 /// [`CliError::Input`] if a column is missing, [`CliError::Io`] if the picture cannot be written.
 pub fn series_plots(text: &str, source: &Path, path: &Path) -> Result<(), CliError> {
+    plot::save_panels(path, (1200, 800), (2, 2), &series_panels(text, source)?)
+}
+
+/// The four panels of [`series_plots`], against `t`, from the columns named in the header
+/// (in any order); a value that does not parse is NaN, which the plot leaves out.
+fn series_panels(text: &str, source: &Path) -> Result<[Panel; 4], CliError> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| {
@@ -166,20 +172,20 @@ pub fn series_plots(text: &str, source: &Path, path: &Path) -> Result<(), CliErr
         log_y,
         ..Panel::default()
     };
-    let panels = [
+    Ok([
         panel("grains (log axis)", "N", n, true),
         panel("centre of mass (x)", "x_com", cx, false),
         panel("largest overlap (zeros not drawn)", "max overlap", ov, true),
         panel("relaxation sweeps per step", "sweeps", it, false),
-    ];
-    plot::save_panels(path, (1200, 800), (2, 2), &panels)
+    ])
 }
 
 #[cfg(test)]
 mod tests {
-    use super::shaded_discs;
+    use super::{series_panels, shaded_discs};
     use plotters::prelude::*;
     use serde_json::{Value, json};
+    use std::path::Path;
 
     fn colony() -> Vec<Value> {
         vec![
@@ -278,5 +284,54 @@ mod tests {
         }
         // A bud of radius 0 is drawn.
         assert!(shaded_discs(&grain(json!(0.0), json!([0.0, 0.0]), json!(1.0)), "radius").is_ok());
+    }
+
+    #[test]
+    fn the_series_panels_read_their_columns_by_name() {
+        // The columns in an order of their own, and one value that does not parse.
+        let csv = "iterations,max_overlap,t,com_y,com_x,grains\n\
+                   0,0,0,9,0.5,1\n\
+                   7,1e-3,0.5,9,0.25,2\n\
+                   3,bad,1,9,-0.5,4\n";
+        let panels = series_panels(csv, Path::new("series.csv")).unwrap();
+        let seen: Vec<_> = panels
+            .iter()
+            .map(|p| {
+                assert_eq!(p.curves.len(), 1);
+                assert_eq!(p.x_label, "t");
+                let y: Vec<String> = p.curves[0]
+                    .points
+                    .iter()
+                    .map(|&(t, y)| format!("{t}:{y}"))
+                    .collect();
+                (p.title.as_str(), p.y_label.as_str(), p.log_y, y.join(" "))
+            })
+            .collect();
+        assert_eq!(
+            seen,
+            [
+                ("grains (log axis)", "N", true, "0:1 0.5:2 1:4".into()),
+                (
+                    "centre of mass (x)",
+                    "x_com",
+                    false,
+                    "0:0.5 0.5:0.25 1:-0.5".into()
+                ),
+                (
+                    "largest overlap (zeros not drawn)",
+                    "max overlap",
+                    true,
+                    "0:0 0.5:0.001 1:NaN".into()
+                ),
+                (
+                    "relaxation sweeps per step",
+                    "sweeps",
+                    false,
+                    "0:0 0.5:7 1:3".into()
+                ),
+            ]
+        );
+        let e = series_panels("t,grains,com_x,max_overlap\n", Path::new("s.csv")).unwrap_err();
+        assert_eq!(e.to_string(), "s.csv: no `iterations` column");
     }
 }
