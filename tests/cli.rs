@@ -449,6 +449,35 @@ fn every_shipped_scene_validates() {
 }
 
 #[test]
+fn bench_skips_the_parts_set_to_zero_or_none() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = colony(
+        tmp.path(),
+        &[
+            "bench",
+            "--sizes",
+            "100",
+            "--packing",
+            "0",
+            "--memory",
+            "0",
+            "--colony",
+            "none",
+            "--out",
+            "b",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut written: Vec<String> = fs::read_dir(tmp.path().join("b"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    assert_eq!(written, ["scaling.csv", "scaling.png"]);
+}
+
+#[test]
 fn bench_writes_every_part_with_measured_numbers() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("bench");
@@ -503,6 +532,14 @@ fn bench_writes_every_part_with_measured_numbers() {
         assert_eq!([&row[0][..], &row[1], &row[2]], [grains, lattice, solver]);
         let bytes: f64 = row[5].parse().unwrap();
         assert!(bytes > 50.0 && bytes < 1e6, "bytes per grain {row:?}");
+        // The peak over the baseline, in bytes, per grain (written to a tenth); the baseline
+        // is measured too (a process holds more than 100 KiB before its set-up).
+        let n = |k: usize| row[k].parse::<f64>().unwrap();
+        assert!(n(3) > 100.0 && n(4) > n(3), "{row:?}");
+        assert!(
+            ((n(4) - n(3)) * 1024.0 / n(0) - bytes).abs() <= 0.05,
+            "{row:?}"
+        );
     }
     // Two sizes, in random and sorted order, on one and two threads; every time positive (a
     // sweep's marginal time too: five sweeps took longer than one).
@@ -516,7 +553,40 @@ fn bench_writes_every_part_with_measured_numbers() {
         for k in 4..7 {
             assert!(row[k].parse::<f64>().unwrap() > 0.0, "{row:?}");
         }
+        // The pairs are those of the packing, in either order; the rates are grains over a
+        // sweep's time, and the speed-ups the one-thread row's time over this row's (each to
+        // the digits written).
+        let n = |k: usize| row[k].parse::<f64>().unwrap();
+        let (x, r) = colony::cli::bench::dense_packing(row[0].parse().unwrap(), 1);
+        let pairs = colony::kernel::geometry::grid_pairs(&x, &r, 0.0).len();
+        assert_eq!(row[2], pairs.to_string(), "{row:?}");
+        let close = |a: f64, b: f64, digits: f64| (a / b - 1.0).abs() < digits;
+        assert!(
+            close(n(7), n(0) / n(5), 1e-3) && close(n(8), n(0) / n(6), 1e-3),
+            "{row:?}"
+        );
+        let one = scaling
+            .iter()
+            .find(|o| o[0] == row[0] && o[1] == row[1] && o[3] == "1")
+            .unwrap();
+        for (speedup, time) in [(9, 4), (10, 5), (11, 6)] {
+            let ratio = one[time].parse::<f64>().unwrap() / n(time);
+            assert!(
+                (n(speedup) - ratio).abs() <= 6e-4 * (1.0 + ratio),
+                "{row:?} against {one:?}"
+            );
+        }
     }
+    // The tolerance is a thousandth of the packing's mean radius, which the header gives.
+    let (_, r) = colony::cli::bench::dense_packing(300, 2);
+    let mean = r.iter().sum::<f64>() / 300.0;
+    let text = fs::read_to_string(out.join("packing.csv")).unwrap();
+    assert!(
+        text.starts_with(&format!(
+            "# 300 discs, packing fraction 0.9 before, tolerance 1e-3 of the mean radius {mean:.4};"
+        )),
+        "{text}"
+    );
     // Every solver reaches the tolerance on a fresh contact list; costs are against the lowest.
     let packing = data("packing.csv");
     assert_eq!(packing.len(), 8, "one row per solver");
@@ -534,6 +604,18 @@ fn bench_writes_every_part_with_measured_numbers() {
     for solver in ["mprgp", "gauss_seidel"] {
         let last = colony_rows.iter().rev().find(|r| r[0] == solver).unwrap();
         assert_eq!(last[2], "64", "{solver}: {last:?}");
+        // Steps count from 1, and the total is the steps' times so far (each written to
+        // 1e-5 s, the total to 1e-4 s).
+        let mut total = 0.0;
+        for (k, row) in colony_rows.iter().filter(|r| r[0] == solver).enumerate() {
+            assert_eq!(row[1], (k + 1).to_string(), "{row:?}");
+            total += row[4].parse::<f64>().unwrap();
+            let written: f64 = row[5].parse().unwrap();
+            assert!(
+                (written - total).abs() <= 5e-5 + 5e-6 * (k + 1) as f64,
+                "{row:?}: {total}"
+            );
+        }
     }
 }
 

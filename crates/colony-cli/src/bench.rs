@@ -203,9 +203,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// `colony bench --memory-probe N` in a child: prints the resident kilobytes before set-up and
+/// `colony bench --memory-probe N` in a child: prints the resident kilobytes before set-up,
 /// the peak while a simulation of `n` grains on a hexagonal lattice (contact detection and
-/// relaxation scheduled) takes two steps. The lattice is loose (no contact, `pgs`: what the
+/// relaxation scheduled) takes two steps, and the steps it took. The lattice is loose (no contact, `pgs`: what the
 /// simulation holds) or, if `squeezed`, every neighbour overlaps by 2 % of a diameter
 /// (`interior_point`, which relaxes it: its working memory, the factor, included).
 ///
@@ -213,29 +213,20 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 /// [`CliError::Input`] if the simulation cannot be set up.
 pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
     let before = resident_kib();
-    let side = (n as f64).sqrt().ceil() as usize;
     let (_, solver) = probe_kind(squeezed);
-    let (dx, dy) = if squeezed {
-        (0.98, 0.98 * 0.75f64.sqrt())
-    } else {
-        (1.1, 0.95)
-    };
-    let grains: Vec<GrainSpec> = (0..n)
-        .map(|k| {
-            let (row, col) = (k / side, k % side);
-            let shift = if row % 2 == 0 { 0.0 } else { dx / 2.0 };
-            GrainSpec {
-                id: None,
-                position: vec![dx * col as f64 + shift, dy * row as f64],
-                velocity: None,
-                radius: 0.5,
-                mass: None,
-                growth: None,
-                parent: None,
-                generation: 0,
-                birth_time: None,
-                bud_state: None,
-            }
+    let grains: Vec<GrainSpec> = probe_lattice(n, squeezed)
+        .into_iter()
+        .map(|position| GrainSpec {
+            id: None,
+            position: position.to_vec(),
+            velocity: None,
+            radius: 0.5,
+            mass: None,
+            growth: None,
+            parent: None,
+            generation: 0,
+            birth_time: None,
+            bud_state: None,
         })
         .collect();
     let mut scenario = Scenario::from_json(
@@ -256,8 +247,27 @@ pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
         sim.step()
             .map_err(|e| CliError::Physical(format!("memory probe: {e}")))?;
     }
-    println!("{before} {}", peak_kib());
+    println!("{before} {} {}", peak_kib(), sim.clock().step);
     Ok(())
+}
+
+/// The memory probe's `n` centres of unit discs, row by row on a hexagonal lattice about
+/// `√n` wide: 1.1 apart along a row and rows 0.95 apart (no two touch: the nearest are 1.098
+/// apart), or, if `squeezed`, every neighbour 0.98 apart (each overlaps by 2 % of a diameter).
+fn probe_lattice(n: usize, squeezed: bool) -> Vec<[f64; 2]> {
+    let side = (n as f64).sqrt().ceil() as usize;
+    let (dx, dy) = if squeezed {
+        (0.98, 0.98 * 0.75f64.sqrt())
+    } else {
+        (1.1, 0.95)
+    };
+    (0..n)
+        .map(|k| {
+            let (row, col) = (k / side, k % side);
+            let shift = if row % 2 == 0 { 0.0 } else { dx / 2.0 };
+            [dx * col as f64 + shift, dy * row as f64]
+        })
+        .collect()
 }
 
 /// The memory probe's lattice and solver.
@@ -313,6 +323,13 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
             return Err(CliError::Io(format!(
                 "memory probe failed: {}",
                 String::from_utf8_lossy(&output.stderr)
+            )));
+        }
+        // The peak is a step's: a probe that took no step measured only the set-up.
+        let steps = it.next().unwrap_or(0);
+        if steps != 2 {
+            return Err(CliError::Io(format!(
+                "memory probe: {steps} steps taken, not 2"
             )));
         }
         let per_grain = peak.saturating_sub(before) as f64 * 1024.0 / grains as f64;
@@ -682,5 +699,92 @@ mod tests {
         let area: f64 = r.iter().map(|r| std::f64::consts::PI * r * r).sum();
         let side = x.iter().map(|p| p.x.max(p.y)).fold(0.0, f64::max);
         assert!((area / (side * side) - PHI).abs() < 0.05);
+        // Radii uniform in 0.5 · (0.8 … 1.2): a thousand of them reach within 1 % of each end,
+        // and their mean is the middle's.
+        let (lo, hi) = r
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+        assert!(
+            (0.4..0.404).contains(&lo) && (0.596..0.6).contains(&hi),
+            "{lo} {hi}"
+        );
+        let mean = r.iter().sum::<f64>() / 1000.0;
+        assert!((mean - 0.5).abs() < 0.005, "{mean}");
+        assert!(x.iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
+    }
+
+    #[test]
+    fn the_probe_lattices_are_loose_or_squeezed_by_two_percent() {
+        for (squeezed, nearest) in [(false, 0.55f64.hypot(0.95)), (true, 0.98)] {
+            let x = probe_lattice(50, squeezed);
+            assert_eq!(x.len(), 50);
+            assert_eq!(
+                &x[..2],
+                [[0.0, 0.0], [if squeezed { 0.98 } else { 1.1 }, 0.0]]
+            );
+            // Every grain's nearest neighbour is `nearest` away; in the middle of the lattice
+            // (grain 27: the fourth of seven rows of eight, the last of two) six are, or four
+            // in the loose one, whose rows are farther apart than its grains.
+            let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+            for (k, &a) in x.iter().enumerate() {
+                let near = x
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != k)
+                    .map(|(_, &b)| d(a, b))
+                    .fold(f64::INFINITY, f64::min);
+                assert!((near - nearest).abs() < 1e-12, "{squeezed} {k}: {near}");
+            }
+            let six = x
+                .iter()
+                .filter(|&&b| (d(x[27], b) - nearest).abs() < 1e-12)
+                .count();
+            assert_eq!(six, if squeezed { 6 } else { 4 }, "{squeezed}");
+        }
+    }
+
+    #[test]
+    fn the_median_is_the_middle_value_of_an_odd_count() {
+        assert_eq!(median(vec![5.0, 1.0, 4.0, 2.0, 3.0]), 3.0);
+        assert_eq!(median(vec![9.0, 7.0, 8.0]), 8.0);
+    }
+
+    #[test]
+    fn the_displacement_cost_is_the_mass_weighted_squared_distance() {
+        let x0 = [DVec2::new(1.0, 1.0), DVec2::new(-1.0, 0.0)];
+        let x = [DVec2::new(2.0, 1.0), DVec2::new(-1.0, 2.0)];
+        assert_eq!(
+            displacement_cost(&x, &x0, &[2.0, 3.0]),
+            2.0 * 1.0 + 3.0 * 4.0
+        );
+        assert_eq!(displacement_cost(&x0, &x0, &[2.0, 3.0]), 0.0);
+    }
+
+    #[test]
+    fn each_method_relaxes_the_packing_its_own_way() {
+        let (x0, r) = dense_packing(200, 4);
+        let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
+        let tolerance = 5e-4;
+        let runs: Vec<PackingRelax> = [
+            (Method::Jacobi, 0.5),
+            (Method::Pgs, 1.0),
+            (Method::Mprgp, 1.0),
+            (Method::Fire, 1.0),
+        ]
+        .iter()
+        .map(|&(method, factor)| relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000))
+        .collect();
+        for o in &runs {
+            assert!(o.converged && o.builds >= 1 && o.sweeps >= 1 && o.pair_visits > 0);
+            let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
+            assert!(worst <= tolerance, "{worst}");
+        }
+        // The method asked for is the one used: four different answers.
+        for (a, b) in [(0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)] {
+            assert_ne!(runs[a].positions, runs[b].positions, "{a} {b}");
+        }
+        // `fire` stops each time a grain has moved half the skin, and goes on from a new list:
+        // it builds more lists than the others (a throwaway print: 21, against 4 each).
+        assert!(runs[..3].iter().all(|o| o.builds < runs[3].builds));
     }
 }
