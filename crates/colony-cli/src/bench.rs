@@ -205,9 +205,10 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 
 /// `colony bench --memory-probe N` in a child: prints the resident kilobytes before set-up,
 /// the peak while a simulation of `n` grains on a hexagonal lattice (contact detection and
-/// relaxation scheduled) takes two steps, and the steps it took. The lattice is loose (no contact, `pgs`: what the
-/// simulation holds) or, if `squeezed`, every neighbour overlaps by 2 % of a diameter
-/// (`interior_point`, which relaxes it: its working memory, the factor, included).
+/// relaxation scheduled) takes two steps, and the steps it took. The lattice is loose (no
+/// contact, `pgs`: what the simulation holds) or, if `squeezed`, every neighbour overlaps by
+/// 2 % of a diameter (`interior_point`, which relaxes it: its working memory, the factor,
+/// included).
 ///
 /// # Errors
 /// [`CliError::Input`] if the simulation cannot be set up.
@@ -251,7 +252,7 @@ pub fn memory_probe(n: usize, squeezed: bool) -> Result<(), CliError> {
     Ok(())
 }
 
-/// The memory probe's `n` centres of unit discs, row by row on a hexagonal lattice about
+/// The memory probe's `n` centres of discs of diameter 1, row by row on a hexagonal lattice about
 /// `√n` wide: 1.1 apart along a row and rows 0.95 apart (no two touch: the nearest are 1.098
 /// apart), or, if `squeezed`, every neighbour 0.98 apart (each overlaps by 2 % of a diameter).
 fn probe_lattice(n: usize, squeezed: bool) -> Vec<[f64; 2]> {
@@ -724,7 +725,7 @@ mod tests {
             );
             // Every grain's nearest neighbour is `nearest` away; in the middle of the lattice
             // (grain 27: the fourth of seven rows of eight, the last of two) six are, or four
-            // in the loose one, whose rows are farther apart than its grains.
+            // in the loose one, whose grains are 1.1 apart along a row and 1.098 across rows.
             let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
             for (k, &a) in x.iter().enumerate() {
                 let near = x
