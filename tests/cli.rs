@@ -456,7 +456,7 @@ fn bench_skips_the_parts_set_to_zero_or_none() {
         &[
             "bench",
             "--sizes",
-            "100",
+            "0,100",
             "--packing",
             "0",
             "--memory",
@@ -475,6 +475,17 @@ fn bench_skips_the_parts_set_to_zero_or_none() {
         .collect();
     written.sort();
     assert_eq!(written, ["scaling.csv", "scaling.png"]);
+    // A size of 0 is no size: the rows are all of the 100 grains.
+    let csv = fs::read_to_string(tmp.path().join("b/scaling.csv")).unwrap();
+    let sizes: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert!(
+        !sizes.is_empty() && sizes.iter().all(|&n| n == "100"),
+        "{csv}"
+    );
 }
 
 #[test]

@@ -215,6 +215,19 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// The level of the `-v` and `-q` flags: `-q` errors only (whatever `-v` says), none warnings,
+/// `-v` info, `-vv` debug, more trace.
+fn log_level(verbose: u8, quiet: bool) -> tracing_subscriber::filter::LevelFilter {
+    use tracing_subscriber::filter::LevelFilter;
+    match (quiet, verbose) {
+        (true, _) => LevelFilter::ERROR,
+        (false, 0) => LevelFilter::WARN,
+        (false, 1) => LevelFilter::INFO,
+        (false, 2) => LevelFilter::DEBUG,
+        _ => LevelFilter::TRACE,
+    }
+}
+
 /// Logs go to stderr through `tracing`: warnings by default, `-v` info, `-vv` debug, `-vvv`
 /// trace, `-q` errors only. A non-empty `RUST_LOG` overrides them, as a list of `target=level`
 /// directives and a bare default level (`colony_cli=debug,info`), which `tracing-subscriber`'s
@@ -222,16 +235,10 @@ pub fn main() -> ExitCode {
 /// `EnvFilter`; a value it cannot parse is reported and the flags' level kept. Colours only on
 /// a terminal.
 fn init_logging(verbose: u8, quiet: bool) {
-    use tracing_subscriber::filter::{LevelFilter, Targets};
+    use tracing_subscriber::filter::Targets;
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
-    let level = match (quiet, verbose) {
-        (true, _) => LevelFilter::ERROR,
-        (false, 0) => LevelFilter::WARN,
-        (false, 1) => LevelFilter::INFO,
-        (false, 2) => LevelFilter::DEBUG,
-        _ => LevelFilter::TRACE,
-    };
+    let level = log_level(verbose, quiet);
     let mut filter = Targets::new().with_default(level);
     match std::env::var("RUST_LOG") {
         Ok(directives) if !directives.trim().is_empty() => match directives.parse::<Targets>() {
@@ -342,6 +349,30 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             bench::run(&args)?;
             println!("wrote {}", out.display());
             Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracing_subscriber::filter::LevelFilter;
+
+    #[test]
+    fn the_flags_set_the_log_level() {
+        // The run logs one info line and nothing at the other levels, so the binary's tests
+        // (`tests/cli.rs`) cannot tell most of these apart.
+        assert_eq!(log_level(0, false), LevelFilter::WARN);
+        assert_eq!(log_level(1, false), LevelFilter::INFO);
+        assert_eq!(log_level(2, false), LevelFilter::DEBUG);
+        assert_eq!(log_level(3, false), LevelFilter::TRACE);
+        assert_eq!(log_level(200, false), LevelFilter::TRACE);
+        for verbose in [0, 1, 2, 3] {
+            assert_eq!(
+                log_level(verbose, true),
+                LevelFilter::ERROR,
+                "-q and {verbose} -v"
+            );
         }
     }
 }
