@@ -1,5 +1,6 @@
 //! The numbers behind `docs/figures/` are what the code produces: `colony figures` rewrites
-//! `convergence.csv` byte for byte (the PNGs are drawn from the same runs).
+//! `convergence.csv` and `fig4.csv` byte for byte (the PNGs are drawn from the same runs), and
+//! `fig4.csv` says what `docs/paper_figures.md` says of it.
 
 mod common;
 
@@ -27,8 +28,62 @@ fn the_convergence_table_in_docs_is_reproduced() {
         "docs/figures/convergence.csv is stale: rerun `cargo run --release -- figures`.\n\
          committed:\n{committed}\nproduced:\n{produced}"
     );
+    let produced = std::fs::read_to_string(out.join("fig4.csv")).unwrap();
+    let committed = std::fs::read_to_string(repo("docs/figures/fig4.csv")).unwrap();
+    assert!(
+        produced == committed,
+        "docs/figures/fig4.csv is stale: rerun `cargo run --release -- figures`.\n\
+         committed:\n{committed}\nproduced:\n{produced}"
+    );
+    check_fig4(&produced);
     for png in ["fig1.png", "fig3.png", "fig4.png", "convergence.png"] {
         let len = std::fs::metadata(out.join(png)).map_or(0, |m| m.len());
         assert!(len > 0, "{png} was not written");
+    }
+}
+
+/// What `docs/paper_figures.md` says of Fig. 4, read from its numbers: for every growth time
+/// `T`, the centre of mass at `t = 1` converges to the closed form `1 + π a/4` as `dt` falls,
+/// at first order (each error at most its coarser neighbour's, and within 1 % of the leading
+/// term `a dt / 4T` of `closed_form.md` from `dt = 10⁻³` on), and the centre of mass moves
+/// at round-off speed only (under 10⁻¹⁵: momentum is conserved).
+fn check_fig4(csv: &str) {
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("mature_time,dt,com,com_exact,com_error,predicted_error,peak_com_speed")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 45, "5 growth times by 9 steps");
+    let a = 0.1;
+    let closed_form = 1.0 + std::f64::consts::PI * a / 4.0;
+    for run in rows.chunks(9) {
+        let mature_time = run[0][0];
+        for (k, r) in run.iter().enumerate() {
+            let (dt, com, exact, error, predicted, speed) = (r[1], r[2], r[3], r[4], r[5], r[6]);
+            assert_eq!(r[0], mature_time);
+            assert!((exact - closed_form).abs() < 1e-15, "{r:?}");
+            assert!(((com - exact).abs() - error).abs() <= 1e-15, "{r:?}");
+            assert!(
+                (predicted - a * dt / (4.0 * mature_time)).abs() <= 1e-12 * predicted,
+                "{r:?}"
+            );
+            assert!(
+                speed < 1e-15,
+                "T = {mature_time}, dt = {dt}: |v_com| = {speed}"
+            );
+            if dt <= 1e-3 {
+                assert!(
+                    (error / predicted - 1.0).abs() < 0.01,
+                    "T = {mature_time}, dt = {dt}: error {error}, predicted {predicted}"
+                );
+            }
+            if k > 0 {
+                assert!(dt < run[k - 1][1]);
+                assert!(error <= run[k - 1][4], "T = {mature_time}: {run:?}");
+            }
+        }
     }
 }

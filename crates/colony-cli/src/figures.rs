@@ -1,6 +1,7 @@
 //! `colony figures`: the seed paper's Figs. 1, 3 and 4 regenerated from our runs, with the
-//! closed form drawn beside the numerical curves, and the convergence study of the two mass
-//! weightings (`convergence.csv`, `convergence.png`).
+//! closed form drawn beside the numerical curves (with `fig4.csv`, the numbers of Fig. 4's
+//! sweep over the time step), and the convergence study of the two mass weightings
+//! (`convergence.csv`, `convergence.png`).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -66,8 +67,9 @@ fn discs_at(trace: &Trace, t: f64) -> Vec<Disc> {
         .collect()
 }
 
-/// Writes `fig1.png`, `fig3.png`, `fig4.png`, `convergence.png` and `convergence.csv` into
-/// `out`, from the paper scenarios in `scenarios`.
+/// Writes `fig1.png`, `fig3.png`, `fig4.png` with `fig4.csv` (the numbers of its panels (a)
+/// and (b)), `convergence.png` and `convergence.csv` into `out`, from the paper scenarios in
+/// `scenarios`.
 ///
 /// # Errors
 /// A [`CliError`] if a scenario is missing or bad, a run fails, or a file cannot be written.
@@ -280,23 +282,93 @@ fn with(base: &Scenario, dt: f64, mature_time: Option<f64>, weighting: MassWeigh
     s
 }
 
+/// The final centre of mass's first coordinate, and the largest speed of the centre of mass
+/// (`|P| / M`) over the rows.
+///
+/// # Panics
+/// If the trace has no rows (a run logs at least its initial state).
+fn final_com_and_peak_speed(trace: &Trace) -> (f64, f64) {
+    let last = trace
+        .rows
+        .last()
+        .expect("a run logs at least its initial state");
+    let peak = trace
+        .rows
+        .iter()
+        .map(|r| r.momentum.iter().map(|p| p * p).sum::<f64>().sqrt() / r.mass)
+        .fold(0.0, f64::max);
+    (last.com[0], peak)
+}
+
+/// One run of the Fig. 4 sweep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Fig4Point {
+    mature_time: f64,
+    dt: f64,
+    /// The centre of mass's x at the end.
+    com: f64,
+    /// The closed form's.
+    com_exact: f64,
+    /// The leading term of the error, `|c₁| dt`
+    /// ([`colony_kernel::reference::TwoGrainReference::end_of_step_error_per_dt`]).
+    predicted_error: f64,
+    /// The largest `|v_com|` over the run.
+    peak_speed: f64,
+}
+
+/// The paper scene with the seed's end-of-step weighting, for every growth duration of
+/// [`FIG4_MATURE_TIMES`] and time step of [`FIG4_DTS`], in that order.
+fn fig4_sweep(paper: &Scenario) -> Result<Vec<Fig4Point>, CliError> {
+    let mut points = Vec::new();
+    for &mature_time in &FIG4_MATURE_TIMES {
+        for &dt in &FIG4_DTS {
+            let scene = with(paper, dt, Some(mature_time), MassWeighting::EndOfStep);
+            let (com, peak_speed) = final_com_and_peak_speed(&run(&scene)?);
+            let c = case(&scene)?;
+            let com_exact = c.centre_of_mass_at(scene.time.t_end)[0];
+            points.push(Fig4Point {
+                mature_time,
+                dt,
+                com,
+                com_exact,
+                predicted_error: (c.reference.end_of_step_error_per_dt() * dt).abs(),
+                peak_speed,
+            });
+        }
+    }
+    Ok(points)
+}
+
+/// `fig4.csv`: one row per run of the sweep, shortest round-trip decimals.
+fn fig4_csv(points: &[Fig4Point]) -> String {
+    let mut csv =
+        String::from("mature_time,dt,com,com_exact,com_error,predicted_error,peak_com_speed\n");
+    for p in points {
+        writeln!(
+            csv,
+            "{},{},{},{},{:e},{:e},{:e}",
+            p.mature_time,
+            p.dt,
+            p.com,
+            p.com_exact,
+            (p.com - p.com_exact).abs(),
+            p.predicted_error,
+            p.peak_speed
+        )
+        .expect("write to String");
+    }
+    csv
+}
+
 fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliError> {
+    let sweep = fig4_sweep(paper)?;
+    write_atomic(&out.join("fig4.csv"), fig4_csv(&sweep).as_bytes())?;
     let mut com_curves = Vec::new();
     let mut vel_curves = Vec::new();
     for (k, &t_grow) in FIG4_MATURE_TIMES.iter().enumerate() {
-        let mut com = Vec::new();
-        let mut vel = Vec::new();
-        for &dt in &FIG4_DTS {
-            let trace = run(&with(paper, dt, Some(t_grow), MassWeighting::EndOfStep))?;
-            let last = trace.rows.last().expect("rows");
-            com.push((dt, last.com[0]));
-            let vmax = trace
-                .rows
-                .iter()
-                .map(|r| r.momentum.iter().map(|p| p * p).sum::<f64>().sqrt() / r.mass)
-                .fold(0.0, f64::max);
-            vel.push((dt, vmax));
-        }
+        let runs = sweep.iter().filter(|p| p.mature_time == t_grow);
+        let com: Vec<(f64, f64)> = runs.clone().map(|p| (p.dt, p.com)).collect();
+        let vel: Vec<(f64, f64)> = runs.map(|p| (p.dt, p.peak_speed)).collect();
         let label = format!("T = {t_grow}");
         com_curves.push(Curve::new(
             label.clone(),
@@ -485,4 +557,166 @@ fn convergence(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<Strin
     };
     plot::save_panels(&out.join("convergence.png"), (1000, 700), (1, 1), &[panel])?;
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulate::{Row, TrackedRow};
+
+    fn row(time: f64, mass: f64, momentum: [f64; 2], positions: &[[f64; 2]]) -> Row {
+        Row {
+            time,
+            grains: positions.len(),
+            mass,
+            com: vec![10.0 * time, -time],
+            momentum: momentum.to_vec(),
+            max_overlap: 0.0,
+            iterations: 0,
+            tracked: positions
+                .iter()
+                .enumerate()
+                .map(|(k, p)| TrackedRow {
+                    radius: 0.5 + k as f64,
+                    position: p.to_vec(),
+                    induced_velocity: vec![0.0, 0.0],
+                })
+                .collect(),
+        }
+    }
+
+    fn trace(rows: Vec<Row>) -> Trace {
+        Trace {
+            rows,
+            grains: Vec::new(),
+            failure: None,
+            total_iterations: 0,
+            least_displacement_distance: None,
+            audit_seconds: 0.0,
+            packing_fraction: f64::NAN,
+        }
+    }
+
+    fn paper() -> Scenario {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/paper_two_grains.json"
+        );
+        Scenario::load(Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn the_centre_of_mass_ends_where_the_last_row_has_it_and_peaks_at_the_fastest_row() {
+        let t = trace(vec![
+            row(0.0, 2.0, [0.0, 0.0], &[]),
+            // |P| = 5 over a mass of 2: the peak, though the momentum is larger later.
+            row(0.5, 2.0, [3.0, -4.0], &[]),
+            row(1.0, 10.0, [6.0, 8.0], &[]),
+        ]);
+        assert_eq!(final_com_and_peak_speed(&t), (10.0, 2.5));
+        let still = trace(vec![row(0.25, 1.0, [0.0, 0.0], &[])]);
+        assert_eq!(final_com_and_peak_speed(&still), (2.5, 0.0));
+    }
+
+    #[test]
+    fn fig4_csv_writes_each_run_with_its_error() {
+        let points = [
+            Fig4Point {
+                mature_time: 0.25,
+                dt: 1e-3,
+                com: 1.5,
+                com_exact: 1.25,
+                predicted_error: 0.125,
+                peak_speed: 0.0,
+            },
+            Fig4Point {
+                mature_time: 0.05,
+                dt: 0.1,
+                com: 1.0,
+                com_exact: 1.125,
+                predicted_error: 2e-3,
+                peak_speed: 3e-17,
+            },
+        ];
+        assert_eq!(
+            fig4_csv(&points),
+            "mature_time,dt,com,com_exact,com_error,predicted_error,peak_com_speed\n\
+             0.25,0.001,1.5,1.25,2.5e-1,1.25e-1,0e0\n\
+             0.05,0.1,1,1.125,1.25e-1,2e-3,3e-17\n"
+        );
+    }
+
+    #[test]
+    fn the_discs_drawn_are_the_tracked_grains_of_the_row_nearest_the_time() {
+        let t = trace(vec![
+            row(0.0, 1.0, [0.0, 0.0], &[[0.0, 0.0], [1.0, 0.0]]),
+            row(0.5, 1.0, [0.0, 0.0], &[[2.0, 1.0], [3.0, -1.0]]),
+            row(1.0, 1.0, [0.0, 0.0], &[[4.0, 2.0], [5.0, -2.0]]),
+        ]);
+        for (time, row) in [(0.7, 1), (0.8, 2), (0.2, 0), (-1.0, 0), (0.5, 1), (9.0, 2)] {
+            let discs = discs_at(&t, time);
+            let tracked = &t.rows[row].tracked;
+            assert_eq!(discs.len(), 2);
+            for (k, (d, g)) in discs.iter().zip(tracked).enumerate() {
+                assert_eq!(
+                    (d.x, d.y, d.r),
+                    (g.position[0], g.position[1], g.radius),
+                    "{time}"
+                );
+                assert_eq!(d.color, generation_color(k as u32));
+            }
+        }
+    }
+
+    #[test]
+    fn markers_thin_to_every_kth_point_from_the_first() {
+        let v: Vec<u32> = (0..10).collect();
+        assert_eq!(every(&v, 3), [0, 3, 6, 9]);
+        assert_eq!(every(&v, 20), [0]);
+        assert_eq!(every(&v, 1), v);
+        assert_eq!(every(&v, 0), v, "0 is taken as 1");
+        let t = trace(vec![
+            row(0.0, 1.0, [0.0, 0.0], &[]),
+            row(0.5, 4.0, [0.0, 0.0], &[]),
+        ]);
+        assert_eq!(series(&t, |r| r.mass), [(0.0, 1.0), (0.5, 4.0)]);
+    }
+
+    #[test]
+    fn the_sweeps_change_only_the_step_the_growth_time_and_the_weighting() {
+        let paper = paper();
+        assert!(paper.relaxation.is_some());
+        assert!(paper.grains.iter().any(|g| g.growth.is_some()));
+        let s = with(&paper, 0.01, Some(0.05), MassWeighting::Midpoint);
+        assert_eq!(s.time.dt, 0.01);
+        for (g, before) in s.grains.iter().zip(&paper.grains) {
+            let expected = before.growth.clone().map(|mut growth| {
+                growth.mature_time = 0.05;
+                growth
+            });
+            assert_eq!(g.growth, expected);
+        }
+        let relaxation = s.relaxation.clone().unwrap();
+        assert_eq!(relaxation.mass_weighting, MassWeighting::Midpoint);
+        let mut back = s;
+        back.time.dt = paper.time.dt;
+        back.grains.clone_from(&paper.grains);
+        back.relaxation.as_mut().unwrap().mass_weighting =
+            paper.relaxation.as_ref().unwrap().mass_weighting;
+        assert_eq!(back, paper, "nothing else changed");
+        // No growth time given: the grains' own are kept.
+        assert_eq!(
+            with(&paper, 0.01, None, MassWeighting::EndOfStep).grains,
+            paper.grains
+        );
+        let bare = without_relaxation(&paper);
+        assert_eq!(bare.relaxation, None);
+        assert_eq!(
+            Scenario {
+                relaxation: paper.relaxation.clone(),
+                ..bare
+            },
+            paper
+        );
+    }
 }
