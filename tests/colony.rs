@@ -661,13 +661,8 @@ fn the_relaxation_audit_counts_every_step_and_times_itself() {
 fn the_relaxation_audit_counts_the_references_that_stop_short() {
     // The paper's bud, five steps of its growth: every step opens an overlap, so a reference
     // with no sweeps to spend stops short on each, and one with the default budget on none.
-    let text = r#"{ "dimension": 2, "time": { "dt": 0.05, "t_start": 0.5, "t_end": 0.75 },
-        "grains": [
-          { "position": [1.0, 0.0], "radius": 0.1 },
-          { "position": [1.1, 0.0], "radius": 0.0,
-            "growth": { "birth_time": 0.5, "mature_time": 0.25, "max_radius": 0.1 } } ],
-        "relaxation": { "tolerance": 1e-10 } }"#;
-    let s = Scenario::from_json(text, "bud.json").unwrap();
+    let mut s = Scenario::load(&common::repo("scenarios/paper_two_grains.json")).unwrap();
+    (s.time.dt, s.time.t_start, s.time.t_end) = (0.05, 0.5, 0.75);
     let unconverged = |max_iterations| {
         let mut sim = Simulation::<DVec2>::new(&s).unwrap();
         sim.enable_relaxation_audit(RelaxationAudit {

@@ -223,13 +223,12 @@ mod tests {
     fn a_reference_that_stops_short_leaves_no_distance() {
         // The paper's bud, five steps of its growth: each step opens an overlap, so a reference
         // with no sweeps to spend stops short every step, and its distance means nothing.
-        let text = r#"{ "dimension": 2, "time": { "dt": 0.05, "t_start": 0.5, "t_end": 0.75 },
-            "grains": [
-              { "position": [1.0, 0.0], "radius": 0.1 },
-              { "position": [1.1, 0.0], "radius": 0.0,
-                "growth": { "birth_time": 0.5, "mature_time": 0.25, "max_radius": 0.1 } } ],
-            "relaxation": { "tolerance": 1e-10 } }"#;
-        let scenario = Scenario::from_json(text, "bud.json").unwrap();
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/paper_two_grains.json"
+        );
+        let mut scenario = Scenario::load(std::path::Path::new(path)).unwrap();
+        (scenario.time.dt, scenario.time.t_start, scenario.time.t_end) = (0.05, 0.5, 0.75);
         let audited = |max_iterations| {
             let audit = RelaxationAudit {
                 max_iterations,
