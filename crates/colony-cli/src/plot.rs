@@ -539,6 +539,11 @@ mod tests {
     }
 
     #[test]
+    fn a_drawing_error_says_it_is_one() {
+        assert_eq!(err("out of range"), "cannot draw the picture: out of range");
+    }
+
+    #[test]
     fn an_axis_keeps_only_the_values_it_can_show() {
         assert_eq!(transform(100.0, true), Some(2.0));
         assert_eq!(transform(1e-3, true), Some(-3.0));
@@ -569,6 +574,9 @@ mod tests {
         assert!(close(lo, 0.95e-12) && close(hi, 1.05e-12), "{lo} {hi}");
         let (lo, hi) = padded(0.0, 2e-12);
         assert!(close(lo, -1e-13) && close(hi, 2.1e-12), "{lo} {hi}");
+        // The threshold scales with values over 1: a width of 1e-10 at 1000 is flat.
+        let (lo, hi) = padded(1000.0, 1000.0 + 1e-10);
+        assert!(close(lo, 950.0) && close(hi, 1050.0), "{lo} {hi}");
         // No finite bounds (no points): the unit range.
         assert_eq!(padded(f64::INFINITY, f64::NEG_INFINITY), (0.0, 1.0));
         assert_eq!(padded(0.0, f64::NAN), (0.0, 1.0));
@@ -582,6 +590,9 @@ mod tests {
         assert_eq!(tick_label(-3.0, true), "1e-3");
         assert_eq!(tick_label(2.5, true), "3.2e2");
         assert_eq!(tick_label(2.0 + 2e-9, true), "1.0e2");
+        // A power is one within 1e-9 (not up to it: 1e-9 − 0 is exactly 1e-9).
+        assert_eq!(tick_label(1e-9, true), "1.0e0");
+        assert_eq!(tick_label(5e-10, true), "1e0");
         // Linear: trailing zeros trimmed; tiny and huge values in exponent form.
         assert_eq!(tick_label(0.0, false), "0");
         assert_eq!(tick_label(2.0, false), "2");
@@ -649,6 +660,11 @@ mod tests {
         assert_eq!(frame.scale, 60.0);
         assert_eq!(frame.to_px(0.0, 0.0), (200, 100));
         assert_eq!(frame.to_px(-1.0, -1.0), (140, 160));
+        // Off the origin: the centre of the bounds is drawn at the middle.
+        let frame = DiscFrame::fit(&[disc(-3.0, 2.0, 1.0, PALETTE[0])], (200, 200));
+        assert_eq!((frame.scale, frame.centre), (60.0, (-3.0, 2.0)));
+        assert_eq!(frame.to_px(-3.0, 2.0), (100, 100));
+        assert_eq!(frame.to_px(-2.0, 3.0), (160, 40));
         // No finite disc: the square [-1, 1]², here height-limited too.
         let frame = DiscFrame::fit(&discs[2..], (300, 200));
         assert_eq!((frame.scale, frame.centre), (60.0, (0.0, 0.0)));
@@ -697,6 +713,11 @@ mod tests {
         let frame = DiscFrame::fit(&discs, size);
         let pixels = drawn(size, |area| draw_discs(area, "title", "caption", &discs));
         let at = |p| pixel(&pixels, size.0, p);
+        let dark_in = |xs: std::ops::Range<i32>, ys: std::ops::Range<i32>| {
+            ys.flat_map(|y| xs.clone().map(move |x| (x, y)))
+                .filter(|&p| at(p).iter().all(|&c| c < 100))
+                .count()
+        };
         assert_eq!(at(frame.to_px(0.0, 0.0)), rgb(red));
         assert_eq!(at(frame.to_px(0.5, 0.5)), rgb(red));
         assert_eq!(at(frame.to_px(3.0, 0.0)), rgb(green));
@@ -712,21 +733,36 @@ mod tests {
         let rim = at((cx, cy - 35));
         assert!(rim != rgb(red) && rim.iter().all(|&c| c < 200), "{rim:?}");
         // The scale bar: 1 unit (the target is a fifth of the width, 40 / 35.6 = 1.125 units),
-        // 35 pixels, black, ending 20 pixels from the right, 20 from the bottom.
+        // 35 pixels, black, ending 20 pixels from the right, 20 from the bottom, and its
+        // length written above its start.
         assert_eq!(scale_bar(0.2 * 200.0 / frame.scale), 1.0);
-        for x in 146..=179 {
-            assert_eq!(at((x, 180)), rgb(BLACK), "{x}");
-        }
-        assert_eq!(at((142, 180)), rgb(WHITE));
-        assert_eq!(at((184, 180)), rgb(WHITE));
+        let black: Vec<i32> = (0..200).filter(|&x| at((x, 180)) == rgb(BLACK)).collect();
+        assert_eq!(black, (145..180).collect::<Vec<_>>());
+        assert!(dark_in(140..160, 158..178) > 5);
         // Text: the title in the top margin, the caption at the bottom left.
-        let dark_in = |xs: std::ops::Range<i32>, ys: std::ops::Range<i32>| {
-            ys.flat_map(|y| xs.clone().map(move |x| (x, y)))
-                .filter(|&p| at(p).iter().all(|&c| c < 100))
-                .count()
-        };
         assert!(dark_in(0..100, 0..35) > 20);
         assert!(dark_in(0..100, 170..200) > 20);
+    }
+
+    #[test]
+    fn a_disc_of_a_pixel_is_drawn_as_a_disc_and_one_under_it_as_a_pixel() {
+        // 64 pixels a unit (the height limits: (208 − 80) / 2), so a radius of 1/64 is one
+        // pixel exactly.
+        let (red, green, blue) = (
+            RGBColor(200, 0, 0),
+            RGBColor(0, 200, 0),
+            RGBColor(0, 0, 200),
+        );
+        let discs = [
+            disc(0.0, 0.0, 1.0, red),
+            disc(0.5, 0.5, 1.0 / 64.0, green),
+            disc(-0.5, -0.5, 0.99 / 64.0, blue),
+        ];
+        let size = (400, 208);
+        assert_eq!(DiscFrame::fit(&discs, size).scale, 64.0);
+        let pixels = drawn(size, |area| draw_discs(area, "", "", &discs));
+        assert!(count(&pixels, green) > 1, "{}", count(&pixels, green));
+        assert_eq!(count(&pixels, blue), 1);
     }
 
     #[test]
@@ -782,6 +818,43 @@ mod tests {
         assert!(
             all.iter().zip(&none).all(|(a, n)| a > n),
             "{none:?} {all:?}"
+        );
+        // The swatches: a line 20 pixels long for a line, a disc 9 across at its middle for
+        // markers, one above the other. The bounds of the pixels each label added:
+        let bare = drawn(size, |area| draw_panel(area, &panel(["", "", ""])));
+        let labelled = drawn(size, |area| {
+            draw_panel(area, &panel(["line", "circles", "squares"]))
+        });
+        let swatch = |c: RGBColor| {
+            let (mut x0, mut x1, mut y0, mut y1) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+            for (i, (p, q)) in labelled
+                .chunks_exact(3)
+                .zip(bare.chunks_exact(3))
+                .enumerate()
+            {
+                if p == rgb(c) && q != rgb(c) {
+                    let (x, y) = ((i % size.0 as usize) as i32, (i / size.0 as usize) as i32);
+                    (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+                }
+            }
+            (x0, x1, y0, y1)
+        };
+        let line = swatch(PALETTE[2]);
+        let circles = swatch(PALETTE[3]);
+        let squares = swatch(PALETTE[4]);
+        assert!(line.1 - line.0 >= 19 && line.3 - line.2 <= 2, "{line:?}");
+        for disc in [circles, squares] {
+            let (w, h) = (disc.1 - disc.0, disc.3 - disc.2);
+            assert!((7..=9).contains(&w) && (7..=9).contains(&h), "{disc:?}");
+            let middle = (disc.0 + disc.1) / 2;
+            assert!(
+                (middle - (line.0 + line.1) / 2).abs() <= 1,
+                "{line:?} {disc:?}"
+            );
+        }
+        assert!(
+            line.3 < circles.2 && circles.3 < squares.2,
+            "{line:?} {circles:?} {squares:?}"
         );
     }
 
