@@ -127,6 +127,10 @@ fn padded(lo: f64, hi: f64) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
     }
+    // Bounds past a quarter of the largest float are clamped there, so that the padded width
+    // stays finite: on an infinite width plotters' tick loop never ends.
+    const LIMIT: f64 = f64::MAX / 4.0;
+    let (lo, hi) = (lo.clamp(-LIMIT, LIMIT), hi.clamp(-LIMIT, LIMIT));
     // A linear range narrower than round-off of O(1) values is drawn as flat: plotters' own
     // tick arithmetic breaks down below that.
     if hi - lo <= 1e-12 * hi.abs().max(lo.abs()).max(1.0) {
@@ -577,6 +581,10 @@ mod tests {
         // The threshold scales with values over 1: a width of 1e-10 at 1000 is flat.
         let (lo, hi) = padded(1000.0, 1000.0 + 1e-10);
         assert!(close(lo, 950.0) && close(hi, 1050.0), "{lo} {hi}");
+        // Bounds whose width overflows are clamped to ±f64::MAX / 4 first, then padded.
+        let limit = f64::MAX / 4.0;
+        assert_eq!(padded(-1e308, 1e308), (-1.1 * limit, 1.1 * limit));
+        assert_eq!(padded(f64::MAX, f64::MAX), (0.95 * limit, 1.05 * limit));
         // No finite bounds (no points): the unit range.
         assert_eq!(padded(f64::INFINITY, f64::NEG_INFINITY), (0.0, 1.0));
         assert_eq!(padded(0.0, f64::NAN), (0.0, 1.0));
@@ -631,6 +639,28 @@ mod tests {
             axis_ranges([&[(0.0, 10.0), (10.0, 0.0)][..], &[(5.0, 20.0)]].into_iter());
         assert_eq!(((x0, x1), (y0, y1)), ((-0.5, 10.5), (-1.0, 21.0)));
         assert_eq!(axis_ranges(std::iter::empty()), ((0.0, 1.0), (0.0, 1.0)));
+    }
+
+    #[test]
+    fn values_near_the_largest_float_are_drawn_and_do_not_hang_the_axes() {
+        // A range of ±1e308 is wider than the largest float: until the clamp in `padded`,
+        // plotters' tick loop never returned on it.
+        let panel = Panel {
+            curves: vec![Curve::new(
+                "huge",
+                vec![(-1e308, 0.0), (1e308, 1.0), (f64::MAX, -f64::MAX)],
+                PALETTE[0],
+                Mark::Line,
+            )],
+            ..Panel::default()
+        };
+        let pixels = drawn((300, 200), |area| draw_panel(area, &panel));
+        assert!(count(&pixels, PALETTE[0]) > 0);
+        let discs = [
+            disc(-1e308, 0.0, 1.0, PALETTE[1]),
+            disc(1e308, f64::MAX, 1e308, PALETTE[1]),
+        ];
+        drawn((300, 200), |area| draw_discs(area, "t", "c", &discs));
     }
 
     fn disc(x: f64, y: f64, r: f64, color: RGBColor) -> Disc {
