@@ -101,6 +101,33 @@ fn figure_1(
     soft: &Trace,
     stiff: &Trace,
 ) -> Result<(), CliError> {
+    let [panel_a, panel_b] = figure_1_panels(relaxed, growth_only, soft, stiff);
+    plot::save_png(&out.join("fig1.png"), (1400, 1000), |root| {
+        let areas = root.split_evenly((2, 2));
+        draw_panel(&areas[0], &panel_a)?;
+        draw_panel(&areas[1], &panel_b)?;
+        draw_discs(
+            &areas[2],
+            "(c) spring-dashpot only, t = 0.75",
+            "unphysical overlap",
+            &discs_at(soft, 0.75),
+        )?;
+        draw_discs(
+            &areas[3],
+            "(d) implicit step, t = 0.75",
+            "expected: in contact, no overlap",
+            &discs_at(relaxed, 0.75),
+        )
+    })
+}
+
+/// Fig. 1's two charts: (a) the radii of the relaxed run, (b) the overlap of each run.
+fn figure_1_panels(
+    relaxed: &Trace,
+    growth_only: &Trace,
+    soft: &Trace,
+    stiff: &Trace,
+) -> [Panel; 2] {
     let radius = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].radius;
     let panel_a = Panel {
         title: "(a) radii: bud R_i (circles), mother R_j (line)".into(),
@@ -150,23 +177,7 @@ fn figure_1(
         ],
         ..Panel::default()
     };
-    plot::save_png(&out.join("fig1.png"), (1400, 1000), |root| {
-        let areas = root.split_evenly((2, 2));
-        draw_panel(&areas[0], &panel_a)?;
-        draw_panel(&areas[1], &panel_b)?;
-        draw_discs(
-            &areas[2],
-            "(c) spring-dashpot only, t = 0.75",
-            "unphysical overlap",
-            &discs_at(soft, 0.75),
-        )?;
-        draw_discs(
-            &areas[3],
-            "(d) implicit step, t = 0.75",
-            "expected: in contact, no overlap",
-            &discs_at(relaxed, 0.75),
-        )
-    })
+    [panel_a, panel_b]
 }
 
 fn figure_3(
@@ -175,6 +186,17 @@ fn figure_3(
     growth_only: &Trace,
     case: &TwoGrainCase,
 ) -> Result<(), CliError> {
+    plot::save_panels(
+        &out.join("fig3.png"),
+        (1400, 550),
+        (1, 2),
+        &figure_3_panels(relaxed, growth_only, case),
+    )
+}
+
+/// Fig. 3's two charts: (a) the positions before and after the implicit step, with the
+/// closed form, (b) the overlap before and after.
+fn figure_3_panels(relaxed: &Trace, growth_only: &Trace, case: &TwoGrainCase) -> [Panel; 2] {
     let pos = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].position[0];
     let times: Vec<f64> = relaxed.rows.iter().map(|r| r.time).collect();
     let exact = |k: usize| -> Vec<(f64, f64)> {
@@ -241,12 +263,7 @@ fn figure_3(
         ],
         ..Panel::default()
     };
-    plot::save_panels(
-        &out.join("fig3.png"),
-        (1400, 550),
-        (1, 2),
-        &[panel_a, panel_b],
-    )
+    [panel_a, panel_b]
 }
 
 /// Time steps of the paper's Fig. 4 sweep.
@@ -309,8 +326,8 @@ struct Fig4Point {
     com: f64,
     /// The closed form's.
     com_exact: f64,
-    /// The leading term of the error, `|c₁| dt`
-    /// ([`colony_kernel::reference::TwoGrainReference::end_of_step_error_per_dt`]).
+    /// The leading term of the error, `|e_end|` of `docs/closed_form.md`
+    /// ([`colony_kernel::reference::TwoGrainReference::end_of_step_error_per_dt`] times `dt`).
     predicted_error: f64,
     /// The largest `|v_com|` over the run.
     peak_speed: f64,
@@ -597,12 +614,126 @@ mod tests {
         }
     }
 
+    fn scenarios() -> &'static Path {
+        Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios"))
+    }
+
     fn paper() -> Scenario {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/paper_two_grains.json"
+        load(scenarios(), "paper_two_grains.json").unwrap()
+    }
+
+    /// The curve of `panel` labelled `label`.
+    fn curve<'a>(panel: &'a Panel, label: &str) -> &'a [(f64, f64)] {
+        let found: Vec<&Curve> = panel.curves.iter().filter(|c| c.label == label).collect();
+        assert_eq!(found.len(), 1, "{label:?} in {:?}", panel.title);
+        &found[0].points
+    }
+
+    /// Every chart has a title and names its axes.
+    fn assert_labelled(panels: &[Panel]) {
+        for p in panels {
+            assert!(
+                !p.title.is_empty() && p.x_label == "t" && !p.y_label.is_empty(),
+                "{p:?}"
+            );
+        }
+    }
+
+    /// The seed's bud: born at 0.5, growing at 0.4 to 0.1 at 0.75 (seed Eq. 5).
+    fn bud_radius(t: f64) -> f64 {
+        (0.4 * (t - 0.5)).clamp(0.0, 0.1)
+    }
+
+    #[test]
+    fn fig1_draws_the_radii_and_each_runs_overlap_as_the_docs_describe_them() {
+        let paper = paper();
+        let relaxed = run(&paper).unwrap();
+        let growth_only = run(&without_relaxation(&paper)).unwrap();
+        let soft = run(&load(scenarios(), "paper_spring_dashpot.json").unwrap()).unwrap();
+        let stiff = run(&load(scenarios(), "paper_spring_dashpot_stiff.json").unwrap()).unwrap();
+        let panels = figure_1_panels(&relaxed, &growth_only, &soft, &stiff);
+        assert_labelled(&panels);
+        let [radii, overlaps] = &panels;
+        // (a) The bud on the growth law, every 20th step; the mother at 0.1 throughout.
+        let bud = curve(radii, "R_i");
+        assert_eq!(bud.len(), relaxed.rows.len().div_ceil(20));
+        assert!(
+            bud.iter().all(|&(t, r)| (r - bud_radius(t)).abs() < 1e-12),
+            "{bud:?}"
         );
-        Scenario::load(Path::new(path)).unwrap()
+        assert_eq!(bud.last().unwrap().1, 0.1);
+        let mother = curve(radii, "R_j");
+        assert_eq!(mother.len(), relaxed.rows.len());
+        assert!(mother.iter().all(|&(_, r)| r == 0.1));
+        // (b) Growth alone: the overlap is the bud's radius. The soft spring leaves 92 % of
+        // it at maturity, the stiff one under 0.004, the implicit step none.
+        let alone = curve(overlaps, "growth alone (no contact response)");
+        assert!(
+            alone
+                .iter()
+                .all(|&(t, o)| (o - bud_radius(t)).abs() < 1e-12)
+        );
+        let at_maturity = |points: &[(f64, f64)]| {
+            points
+                .iter()
+                .find(|&&(t, _)| (t - 0.75).abs() < 1e-9)
+                .unwrap()
+                .1
+        };
+        let soft_overlap = at_maturity(curve(overlaps, "spring-dashpot k=0.1, gamma=0.1"));
+        assert!((0.0915..0.0925).contains(&soft_overlap), "{soft_overlap}");
+        let stiff_curve = curve(overlaps, "spring-dashpot k=10 (bud drifts off)");
+        assert!(stiff_curve.iter().all(|&(_, o)| o < 0.004));
+        assert!(stiff_curve.iter().any(|&(_, o)| o > 0.001));
+        let implicit = curve(overlaps, "implicit step");
+        assert_eq!(implicit.len(), relaxed.rows.len());
+        assert!(implicit.iter().all(|&(_, o)| o <= 1e-10), "{implicit:?}");
+    }
+
+    #[test]
+    fn fig3_draws_the_grains_before_and_after_on_their_closed_form() {
+        let paper = paper();
+        let relaxed = run(&paper).unwrap();
+        let growth_only = run(&without_relaxation(&paper)).unwrap();
+        let c = case(&paper).unwrap();
+        let panels = figure_3_panels(&relaxed, &growth_only, &c);
+        assert_labelled(&panels);
+        let [positions, overlaps] = &panels;
+        // Before: the grains stay put.
+        assert!(
+            curve(positions, "x_i before")
+                .iter()
+                .all(|&(_, x)| x == 1.1)
+        );
+        assert!(
+            curve(positions, "x_j before")
+                .iter()
+                .all(|&(_, x)| x == 1.0)
+        );
+        // After: the bud forward, the mother back, each on its closed form (the labelled
+        // line is the bud's, the unlabelled the mother's) to the end-of-step weighting's
+        // first-order error, 0.1 dt.
+        let on = |after: &[(f64, f64)], closed: &[(f64, f64)]| {
+            for &(t, x) in after {
+                let &(_, exact) = closed.iter().find(|&&(s, _)| s == t).unwrap();
+                assert!((x - exact).abs() <= 1.01e-4, "t = {t}: {x} against {exact}");
+            }
+        };
+        let bud_after = curve(positions, "x_i after");
+        let mother_after = curve(positions, "x_j after");
+        on(bud_after, curve(positions, "closed form"));
+        on(mother_after, curve(positions, ""));
+        assert!(bud_after.last().unwrap().1 > 1.1 + 0.05);
+        assert!(mother_after.last().unwrap().1 < 1.0 - 0.005);
+        // (b) Before, the overlap is the bud's radius; after, none.
+        let before = curve(overlaps, "before");
+        assert!(
+            before
+                .iter()
+                .all(|&(t, o)| (o - bud_radius(t)).abs() < 1e-12)
+        );
+        assert!(before.iter().any(|&(_, o)| o > 0.1 - 1e-12));
+        assert!(curve(overlaps, "after").iter().all(|&(_, o)| o <= 1e-10));
     }
 
     #[test]
