@@ -380,6 +380,35 @@ fn fig4_csv(points: &[Fig4Point]) -> String {
 fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliError> {
     let sweep = fig4_sweep(paper)?;
     write_atomic(&out.join("fig4.csv"), fig4_csv(&sweep).as_bytes())?;
+    let exact = case(paper)?.centre_of_mass_at(paper.time.t_end)[0];
+    let sphere_run = run(spheres)?;
+    let sphere_case = case(spheres)?;
+    let with_solver = |solver| {
+        let mut s = paper.clone();
+        if let Some(r) = &mut s.relaxation {
+            r.solver = solver;
+        }
+        s
+    };
+    let jacobi = run(&with_solver(Solver::Jacobi))?;
+    let pgs = run(&with_solver(Solver::Pgs))?;
+    plot::save_panels(
+        &out.join("fig4.png"),
+        (1400, 1000),
+        (2, 2),
+        &figure_4_panels(&sweep, exact, (&sphere_run, &sphere_case), [&jacobi, &pgs]),
+    )
+}
+
+/// Fig. 4's four charts: (a) and (b) from the sweep over the time step, whose closed-form
+/// centre of mass is `exact`; (c) the 3-D run and its closed form; (d) the sweeps per step of
+/// the paper scene with the seed's Jacobi and with `pgs`, in that order.
+fn figure_4_panels(
+    sweep: &[Fig4Point],
+    exact: f64,
+    (sphere_run, sphere_case): (&Trace, &TwoGrainCase),
+    [jacobi, pgs]: [&Trace; 2],
+) -> [Panel; 4] {
     let mut com_curves = Vec::new();
     let mut vel_curves = Vec::new();
     for (k, &t_grow) in FIG4_MATURE_TIMES.iter().enumerate() {
@@ -396,7 +425,6 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         com_curves.push(Curve::new("", com, PALETTE[k], Mark::Line));
         vel_curves.push(Curve::new(label, vel, PALETTE[k], Mark::Circles));
     }
-    let exact = case(paper)?.centre_of_mass_at(paper.time.t_end)[0];
     com_curves.push(Curve::new(
         format!("closed form 1 + pi a/4 = {exact:.6}"),
         vec![(FIG4_DTS[8], exact), (FIG4_DTS[0], exact)],
@@ -421,8 +449,6 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         legend: Legend::UpperRight,
         ..Panel::default()
     };
-    let sphere_run = run(spheres)?;
-    let sphere_case = case(spheres)?;
     let pos = |k: usize| move |r: &crate::simulate::Row| r.tracked[k].position[0];
     let times: Vec<f64> = sphere_run.rows.iter().map(|r| r.time).collect();
     let exact_path = |bud: bool| -> Vec<(f64, f64)> {
@@ -445,19 +471,19 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         curves: vec![
             Curve::new(
                 "bud",
-                every(&series(&sphere_run, pos(1)), 20),
+                every(&series(sphere_run, pos(1)), 20),
                 PALETTE[1],
                 Mark::Circles,
             ),
             Curve::new(
                 "mother",
-                every(&series(&sphere_run, pos(0)), 20),
+                every(&series(sphere_run, pos(0)), 20),
                 PALETTE[0],
                 Mark::Circles,
             ),
             Curve::new(
                 "centre of mass",
-                every(&series(&sphere_run, |r| r.com[0]), 20),
+                every(&series(sphere_run, |r| r.com[0]), 20),
                 PALETTE[2],
                 Mark::Circles,
             ),
@@ -468,13 +494,6 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         ..Panel::default()
     };
     let sweeps = |r: &crate::simulate::Row| f64::from(r.iterations);
-    let with_solver = |solver| {
-        let mut s = paper.clone();
-        if let Some(r) = &mut s.relaxation {
-            r.solver = solver;
-        }
-        s
-    };
     let panel_d = Panel {
         title: "(d) relaxation sweeps per step (paper scene, dt = 1e-3)".into(),
         x_label: "t".into(),
@@ -482,25 +501,20 @@ fn figure_4(out: &Path, paper: &Scenario, spheres: &Scenario) -> Result<(), CliE
         curves: vec![
             Curve::new(
                 "jacobi, factor 1 (the seed's)",
-                series(&run(&with_solver(Solver::Jacobi))?, sweeps),
+                series(jacobi, sweeps),
                 PALETTE[0],
                 Mark::Line,
             ),
             Curve::new(
                 "pgs, warm-started (default)",
-                series(&run(&with_solver(Solver::Pgs))?, sweeps),
+                series(pgs, sweeps),
                 PALETTE[1],
                 Mark::Line,
             ),
         ],
         ..Panel::default()
     };
-    plot::save_panels(
-        &out.join("fig4.png"),
-        (1400, 1000),
-        (2, 2),
-        &[panel_a, panel_b, panel_c, panel_d],
-    )
+    [panel_a, panel_b, panel_c, panel_d]
 }
 
 /// Final centre-of-mass error against dt for both weightings in 2-D and 3-D; writes
@@ -688,6 +702,98 @@ mod tests {
         let implicit = curve(overlaps, "implicit step");
         assert_eq!(implicit.len(), relaxed.rows.len());
         assert!(implicit.iter().all(|&(_, o)| o <= 1e-10), "{implicit:?}");
+    }
+
+    #[test]
+    fn fig4_draws_the_sweep_the_spheres_and_the_sweeps_per_step_as_the_docs_describe_them() {
+        // (a), (b): a made-up sweep of two steps for each growth time, in the sweep's order.
+        let sweep: Vec<Fig4Point> = FIG4_MATURE_TIMES
+            .iter()
+            .flat_map(|&mature_time| {
+                [0.1, 0.01].map(|dt| Fig4Point {
+                    mature_time,
+                    dt,
+                    com: 1.0 + mature_time + dt,
+                    com_exact: 1.0,
+                    predicted_error: dt,
+                    peak_speed: mature_time * dt,
+                })
+            })
+            .collect();
+        let paper = paper();
+        let spheres = load(scenarios(), "paper_two_spheres_3d.json").unwrap();
+        let sphere_run = run(&spheres).unwrap();
+        let sphere_case = case(&spheres).unwrap();
+        let solver = |solver| {
+            let mut s = paper.clone();
+            s.relaxation.as_mut().unwrap().solver = solver;
+            run(&s).unwrap()
+        };
+        let (jacobi, pgs) = (solver(Solver::Jacobi), solver(Solver::Pgs));
+        let panels = figure_4_panels(&sweep, 1.25, (&sphere_run, &sphere_case), [&jacobi, &pgs]);
+        let [com, speed, positions, sweeps] = &panels;
+        for p in &panels {
+            assert!(!p.title.is_empty() && !p.x_label.is_empty() && !p.y_label.is_empty());
+        }
+        assert!(com.log_x && speed.log_x && !positions.log_x && !sweeps.log_x);
+        assert_eq!((com.x_label.as_str(), sweeps.x_label.as_str()), ("dt", "t"));
+        for (k, &mature_time) in FIG4_MATURE_TIMES.iter().enumerate() {
+            let label = format!("T = {mature_time}");
+            let markers = com.curves.iter().find(|c| c.label == label).unwrap();
+            let expected = [0.1, 0.01].map(|dt| (dt, 1.0 + mature_time + dt));
+            assert_eq!(markers.points, expected);
+            assert_eq!((markers.color, markers.mark), (PALETTE[k], Mark::Circles));
+            let speeds = curve(speed, &label);
+            assert_eq!(speeds, [0.1, 0.01].map(|dt| (dt, mature_time * dt)));
+        }
+        // Each growth time's markers are joined by a line of its colour.
+        let lines: Vec<&Curve> = com.curves.iter().filter(|c| c.label.is_empty()).collect();
+        assert_eq!(lines.len(), FIG4_MATURE_TIMES.len());
+        assert!(lines.iter().enumerate().all(|(k, c)| c.color == PALETTE[k]));
+        assert_eq!(
+            curve(com, "closed form 1 + pi a/4 = 1.250000"),
+            [(1e-5, 1.25), (0.1, 1.25)]
+        );
+        // (c) The spheres on their closed form (to 0.1 dt, the end-of-step weighting's
+        // first-order error; the labelled line is the bud's), every 20th step.
+        let on = |points: &[(f64, f64)], exact: &dyn Fn(f64) -> f64| {
+            assert_eq!(points.len(), sphere_run.rows.len().div_ceil(20));
+            for &(t, x) in points {
+                assert!(
+                    (x - exact(t)).abs() <= 1.01e-4,
+                    "t = {t}: {x} against {}",
+                    exact(t)
+                );
+            }
+        };
+        let bud = |t: f64| sphere_case.positions_at(t).1[0];
+        let mother = |t: f64| sphere_case.positions_at(t).0[0];
+        on(curve(positions, "bud"), &bud);
+        on(curve(positions, "mother"), &mother);
+        on(curve(positions, "centre of mass"), &|t| {
+            sphere_case.centre_of_mass_at(t)[0]
+        });
+        assert!(
+            curve(positions, "closed form")
+                .iter()
+                .all(|&(t, x)| x == bud(t))
+        );
+        // (d) The seed's Jacobi sweeps once on each of the 250 growing steps; `pgs`, warm
+        // started, only where growth starts and where it stops.
+        let growing = |t: f64| t > 0.5 && t <= 0.75 + 1e-9;
+        let jacobi_sweeps = curve(sweeps, "jacobi, factor 1 (the seed's)");
+        assert_eq!(jacobi_sweeps.len(), jacobi.rows.len());
+        for &(t, n) in jacobi_sweeps {
+            assert_eq!(n, if growing(t) { 1.0 } else { 0.0 }, "t = {t}");
+        }
+        let pgs_sweeps: Vec<(f64, f64)> = curve(sweeps, "pgs, warm-started (default)")
+            .iter()
+            .copied()
+            .filter(|&(_, n)| n > 0.0)
+            .collect();
+        assert_eq!(pgs_sweeps.len(), 2, "{pgs_sweeps:?}");
+        assert!((pgs_sweeps[0].0 - 0.501).abs() < 1e-9 && (pgs_sweeps[1].0 - 0.751).abs() < 1e-9);
+        assert!(pgs_sweeps.iter().all(|&(_, n)| n == 1.0));
     }
 
     #[test]
