@@ -215,8 +215,8 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// The level of the `-v` and `-q` flags: `-q` errors only (whatever `-v` says), none warnings,
-/// `-v` info, `-vv` debug, more trace.
+/// The level of the `-v` and `-q` flags: `-q` errors only (whatever `-v` says), neither flag
+/// warnings, `-v` info, `-vv` debug, `-vvv` or more trace.
 fn log_level(verbose: u8, quiet: bool) -> tracing_subscriber::filter::LevelFilter {
     use tracing_subscriber::filter::LevelFilter;
     match (quiet, verbose) {
