@@ -21,21 +21,16 @@ fn the_convergence_table_in_docs_is_reproduced() {
         "colony figures failed: {}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let produced = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
-    let committed = std::fs::read_to_string(repo("docs/figures/convergence.csv")).unwrap();
-    assert!(
-        produced == committed,
-        "docs/figures/convergence.csv is stale: rerun `cargo run --release -- figures`.\n\
-         committed:\n{committed}\nproduced:\n{produced}"
-    );
-    let produced = std::fs::read_to_string(out.join("fig4.csv")).unwrap();
-    let committed = std::fs::read_to_string(repo("docs/figures/fig4.csv")).unwrap();
-    assert!(
-        produced == committed,
-        "docs/figures/fig4.csv is stale: rerun `cargo run --release -- figures`.\n\
-         committed:\n{committed}\nproduced:\n{produced}"
-    );
-    check_fig4(&produced);
+    for csv in ["convergence.csv", "fig4.csv"] {
+        let produced = std::fs::read_to_string(out.join(csv)).unwrap();
+        let committed = std::fs::read_to_string(repo(&format!("docs/figures/{csv}"))).unwrap();
+        assert!(
+            produced == committed,
+            "docs/figures/{csv} is stale: rerun `cargo run --release -- figures`.\n\
+             committed:\n{committed}\nproduced:\n{produced}"
+        );
+    }
+    check_fig4(&std::fs::read_to_string(out.join("fig4.csv")).unwrap());
     for png in ["fig1.png", "fig3.png", "fig4.png", "convergence.png"] {
         let len = std::fs::metadata(out.join(png)).map_or(0, |m| m.len());
         assert!(len > 0, "{png} was not written");

@@ -508,6 +508,25 @@ pub fn generation_gradient(generation: u32, max: u32) -> RGBColor {
     ViridisRGB::get_color(h.clamp(0.0, 1.0))
 }
 
+/// The size and RGB bytes, row by row, of the 8-bit RGB PNG at `path`, as [`save_png`] writes
+/// them, for the tests of the modules that draw.
+///
+/// # Panics
+/// If the file cannot be read or is not an 8-bit RGB PNG.
+#[cfg(test)]
+pub(crate) fn decode_png(path: &Path) -> ((u32, u32), Vec<u8>) {
+    let file = std::fs::File::open(path).unwrap();
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut pixels).unwrap();
+    assert_eq!(frame.color_type, png::ColorType::Rgb);
+    assert_eq!(frame.bit_depth, png::BitDepth::Eight);
+    pixels.truncate(frame.buffer_size());
+    ((frame.width, frame.height), pixels)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -918,19 +937,7 @@ mod tests {
             ],
         )
         .unwrap();
-        let decoded = |path: &Path| {
-            let file = std::fs::File::open(path).unwrap();
-            let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-                .read_info()
-                .unwrap();
-            let mut pixels = vec![0; reader.output_buffer_size()];
-            let frame = reader.next_frame(&mut pixels).unwrap();
-            assert_eq!(frame.color_type, png::ColorType::Rgb);
-            assert_eq!(frame.bit_depth, png::BitDepth::Eight);
-            pixels.truncate(frame.buffer_size());
-            ((frame.width, frame.height), pixels)
-        };
-        let (size, pixels) = decoded(&path);
+        let (size, pixels) = decode_png(&path);
         assert_eq!(size, (300, 100));
         // Each panel in its half of the grid.
         let columns = |c: RGBColor| {
@@ -961,7 +968,7 @@ mod tests {
         // A disc picture is 900 pixels square.
         let discs = dir.path().join("d.png");
         save_discs(&discs, "t", "c", &[disc(0.0, 0.0, 1.0, PALETTE[7])]).unwrap();
-        let (size, pixels) = decoded(&discs);
+        let (size, pixels) = decode_png(&discs);
         assert_eq!(size, (900, 900));
         assert!(count(&pixels, PALETTE[7]) > 100_000);
     }

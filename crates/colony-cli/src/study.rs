@@ -766,15 +766,9 @@ mod tests {
         let out = tempfile::tempdir().unwrap();
         let paths = ["time.dt".to_string(), "relaxation.mass_weighting".into()];
         write_outputs(out.path(), &paths, &rows).unwrap();
-        let file = std::fs::File::open(out.path().join("work_precision.png")).unwrap();
-        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-            .read_info()
-            .unwrap();
-        let mut pixels = vec![0; reader.output_buffer_size()];
-        let frame = reader.next_frame(&mut pixels).unwrap();
-        assert_eq!(frame.color_type, png::ColorType::Rgb);
+        let (_, pixels) = crate::plot::decode_png(&out.path().join("work_precision.png"));
         let count = |c: plotters::style::RGBColor| {
-            pixels[..frame.buffer_size()]
+            pixels
                 .chunks_exact(3)
                 .filter(|p| *p == [c.0, c.1, c.2])
                 .count()
