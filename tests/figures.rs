@@ -7,7 +7,7 @@ mod common;
 use common::{colony, repo};
 
 #[test]
-fn the_convergence_table_in_docs_is_reproduced() {
+fn the_figures_tables_in_docs_are_reproduced_and_say_what_the_docs_say() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("figures");
     // From the repository root, where the figures' default scenarios live.
