@@ -309,6 +309,8 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
     for (grains, squeezed) in [(n, false), ((n / 10).max(1), true)] {
         let mut cmd = Command::new(&exe);
         cmd.args(["bench", "--memory-probe", &grains.to_string()]);
+        let tunables = std::env::var("GLIBC_TUNABLES").ok();
+        cmd.env("GLIBC_TUNABLES", pinned_tunables(tunables.as_deref()));
         if squeezed {
             cmd.arg("--memory-probe-squeezed");
         }
@@ -345,6 +347,20 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
         );
     }
     write_atomic(&out.join("memory.csv"), csv.as_bytes())
+}
+
+/// glibc's tunables for the memory probe's child: `tunables` (the parent's, if any) with the
+/// mmap threshold held at glibc's initial 128 KiB. glibc otherwise raises the threshold each
+/// time a mapped block is freed, so which of the simulation's buffers live in the heap, and
+/// how much freed heap stays resident, would depend on what the probe's set-up happened to free
+/// first: 382 or 408 bytes per grain for the same simulation code (docs/performance.md,
+/// "Memory"). Other allocators ignore the variable.
+fn pinned_tunables(tunables: Option<&str>) -> String {
+    const PIN: &str = "glibc.malloc.mmap_threshold=131072";
+    match tunables {
+        Some(t) if !t.is_empty() => format!("{t}:{PIN}"),
+        _ => PIN.to_owned(),
+    }
 }
 
 struct ScalingRow {
@@ -712,6 +728,18 @@ mod tests {
         let mean = r.iter().sum::<f64>() / 1000.0;
         assert!((mean - 0.5).abs() < 0.005, "{mean}");
         assert!(x.iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
+    }
+
+    #[test]
+    fn the_probe_pins_the_mmap_threshold_after_the_callers_tunables() {
+        let pin = "glibc.malloc.mmap_threshold=131072";
+        assert_eq!(pinned_tunables(None), pin);
+        assert_eq!(pinned_tunables(Some("")), pin);
+        // glibc applies tunables in order, so the pin comes last and wins.
+        assert_eq!(
+            pinned_tunables(Some("glibc.malloc.arena_max=2")),
+            format!("glibc.malloc.arena_max=2:{pin}")
+        );
     }
 
     #[test]
