@@ -489,6 +489,47 @@ fn bench_skips_the_parts_set_to_zero_or_none() {
 }
 
 #[test]
+fn bench_packing_runs_only_the_solvers_it_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = |solvers: &'static str, out: &'static str| {
+        [
+            "bench",
+            "--sizes",
+            "0",
+            "--memory",
+            "0",
+            "--colony",
+            "none",
+            "--packing",
+            "200",
+            "--packing-solvers",
+            solvers,
+            "--out",
+            out,
+        ]
+    };
+    let o = colony(tmp.path(), &args("fire,apgd", "b"), None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = fs::read_to_string(tmp.path().join("b/packing.csv")).unwrap();
+    let solvers: Vec<&str> = csv
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(solvers, ["fire", "apgd"], "{csv}");
+    // An unknown name is bad input, refused before anything runs or is written.
+    let o = colony(tmp.path(), &args("fire,newton", "c"), None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("unknown solver \"newton\""),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!tmp.path().join("c").exists());
+}
+
+#[test]
 fn bench_writes_every_part_with_measured_numbers() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("bench");

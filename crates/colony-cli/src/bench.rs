@@ -46,6 +46,8 @@ pub struct BenchArgs {
     pub sizes: Vec<usize>,
     /// Discs of the dense-packing comparison (0: skip).
     pub packing: usize,
+    /// The solvers the dense-packing comparison runs, in this order.
+    pub packing_solvers: Vec<PackingSolver>,
     /// Grains of the memory probe (0: skip).
     pub memory: usize,
     /// The scene of the growth part (none: skip).
@@ -195,7 +197,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         scaling(&args.sizes, &args.out)?;
     }
     if args.packing > 0 {
-        packing(args.packing, &args.out)?;
+        packing(args.packing, &args.packing_solvers, &args.out)?;
     }
     if let Some(scene) = &args.colony {
         colony(scene, &args.solvers, args.budget_s, &args.out)?;
@@ -534,7 +536,46 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
     plot::save_panels(&out.join("scaling.png"), (1400, 600), (1, 2), &[time, rate])
 }
 
-fn packing(n: usize, out: &Path) -> Result<(), CliError> {
+/// A solver of the dense-packing comparison: its name, method and relaxation factor.
+pub type PackingSolver = (&'static str, Method, f64);
+
+/// The dense-packing comparison's solvers, each once: plain Jacobi at the factor 0.5 that issue
+/// #3's target names, every other at 1.
+pub const PACKING_SOLVERS: [PackingSolver; 8] = [
+    ("jacobi", Method::Jacobi, 0.5),
+    ("jacobi_averaged", Method::JacobiAveraged, 1.0),
+    ("gauss_seidel", Method::GaussSeidel, 1.0),
+    ("pgs", Method::Pgs, 1.0),
+    ("apgd", Method::Apgd, 1.0),
+    ("mprgp", Method::Mprgp, 1.0),
+    ("interior_point", Method::InteriorPoint, 1.0),
+    ("fire", Method::Fire, 1.0),
+];
+
+/// The solvers of [`PACKING_SOLVERS`] that `names` names, in their order.
+///
+/// # Errors
+/// [`CliError::Input`] naming the first name that is none of them.
+pub fn packing_solvers(names: &[String]) -> Result<Vec<PackingSolver>, CliError> {
+    names
+        .iter()
+        .map(|name| {
+            PACKING_SOLVERS
+                .iter()
+                .find(|(known, _, _)| known == name)
+                .copied()
+                .ok_or_else(|| {
+                    let known: Vec<&str> = PACKING_SOLVERS.iter().map(|s| s.0).collect();
+                    CliError::Input(format!(
+                        "--packing-solvers: unknown solver {name:?} (one of {})",
+                        known.join(", ")
+                    ))
+                })
+        })
+        .collect()
+}
+
+fn packing(n: usize, solvers: &[PackingSolver], out: &Path) -> Result<(), CliError> {
     let (x0, r) = dense_packing(n, 2);
     let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
     let mean_r = r.iter().sum::<f64>() / n as f64;
@@ -543,16 +584,7 @@ fn packing(n: usize, out: &Path) -> Result<(), CliError> {
     // minima of the displacement), so there is no one reference state: each answer's cost is
     // reported against the lowest found.
     let mut rows = Vec::new();
-    for (name, method, factor) in [
-        ("jacobi", Method::Jacobi, 0.5),
-        ("jacobi_averaged", Method::JacobiAveraged, 1.0),
-        ("gauss_seidel", Method::GaussSeidel, 1.0),
-        ("pgs", Method::Pgs, 1.0),
-        ("apgd", Method::Apgd, 1.0),
-        ("mprgp", Method::Mprgp, 1.0),
-        ("interior_point", Method::InteriorPoint, 1.0),
-        ("fire", Method::Fire, 1.0),
-    ] {
+    for &(name, method, factor) in solvers {
         let o = relax_packing(&x0, &r, &m, method, factor, 1e-3 * mean_r, 100_000);
         let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
         eprintln!(
@@ -728,6 +760,25 @@ mod tests {
         let mean = r.iter().sum::<f64>() / 1000.0;
         assert!((mean - 0.5).abs() < 0.005, "{mean}");
         assert!(x.iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
+    }
+
+    #[test]
+    fn the_packing_runs_the_solvers_named_in_their_order_and_refuses_others() {
+        let names = |v: &[&str]| v.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
+        let picked = packing_solvers(&names(&["fire", "jacobi"])).unwrap();
+        assert_eq!(
+            picked,
+            [("fire", Method::Fire, 1.0), ("jacobi", Method::Jacobi, 0.5)]
+        );
+        let all: Vec<String> = PACKING_SOLVERS.iter().map(|s| s.0.to_owned()).collect();
+        assert_eq!(packing_solvers(&all).unwrap(), PACKING_SOLVERS);
+        let err = packing_solvers(&names(&["apgd", "multigrid"])).unwrap_err();
+        assert!(
+            matches!(&err, CliError::Input(m) if m.starts_with(
+                "--packing-solvers: unknown solver \"multigrid\" (one of jacobi, jacobi_averaged,"
+            )),
+            "{err:?}"
+        );
     }
 
     #[test]

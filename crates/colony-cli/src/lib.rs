@@ -139,7 +139,7 @@ pub enum Command {
     /// Scaling benchmarks: memory per grain, detection and sweeps against N on 1 and 2 threads,
     /// the solvers on a dense random packing, a colony's growth (docs/performance.md).
     Bench {
-        /// Grain counts of the scaling part (comma-separated; empty: skip).
+        /// Grain counts of the scaling part (comma-separated; 0: skip).
         #[arg(
             long,
             value_delimiter = ',',
@@ -149,6 +149,13 @@ pub enum Command {
         /// Discs of the dense-packing comparison (0: skip).
         #[arg(long, default_value_t = 3_000)]
         packing: usize,
+        /// The solvers the dense-packing comparison runs (comma-separated, in this order).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "jacobi,jacobi_averaged,gauss_seidel,pgs,apgd,mprgp,interior_point,fire"
+        )]
+        packing_solvers: Vec<String>,
         /// Grains of the memory probe (0: skip).
         #[arg(long, default_value_t = 1_000_000)]
         memory: usize,
@@ -319,6 +326,7 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
         Command::Bench {
             sizes,
             packing,
+            packing_solvers,
             memory,
             colony,
             solvers,
@@ -340,6 +348,7 @@ pub fn execute(command: &Command) -> Result<(), CliError> {
             let args = bench::BenchArgs {
                 sizes: sizes.iter().copied().filter(|&n| n > 0).collect(),
                 packing: *packing,
+                packing_solvers: bench::packing_solvers(packing_solvers)?,
                 memory: *memory,
                 colony: (colony.as_os_str() != "none").then(|| colony.clone()),
                 solvers,
