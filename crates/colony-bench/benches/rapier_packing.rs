@@ -6,7 +6,9 @@
 //!
 //! `cargo bench -p colony-bench --bench rapier_packing` prints the table (CSV) and writes
 //! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
-//! the disc count).
+//! the disc count; `COLONY_BENCH_SOLVERS`, comma-separated, which of colony's solvers run beside
+//! rapier2d: all six by default, and at 10⁵ discs plain Jacobi and Gauss–Seidel would spend
+//! their 10⁵-sweep cap for an hour or more).
 //!
 //! rapier is a rigid-body engine: there is no "relax" call, so its world (no gravity, no
 //! friction, no restitution, no sleeping, linear damping 5 so the pushed-apart discs come to rest, 60 Hz
@@ -43,15 +45,43 @@ fn main() {
     let mean_r = r.iter().sum::<f64>() / n as f64;
     let tolerance = 1e-3 * mean_r;
 
+    let solvers = [
+        ("jacobi", "colony jacobi 0.5", Method::Jacobi, 0.5),
+        (
+            "gauss_seidel",
+            "colony gauss_seidel",
+            Method::GaussSeidel,
+            1.0,
+        ),
+        ("pgs", "colony pgs", Method::Pgs, 1.0),
+        ("apgd", "colony apgd", Method::Apgd, 1.0),
+        (
+            "interior_point",
+            "colony interior_point",
+            Method::InteriorPoint,
+            1.0,
+        ),
+        ("fire", "colony fire", Method::Fire, 1.0),
+    ];
+    let chosen: Vec<_> = match std::env::var("COLONY_BENCH_SOLVERS") {
+        Ok(list) => list
+            .split(',')
+            .map(|key| {
+                *solvers.iter().find(|s| s.0 == key).unwrap_or_else(|| {
+                    let known: Vec<&str> = solvers.iter().map(|s| s.0).collect();
+                    eprintln!(
+                        "COLONY_BENCH_SOLVERS: unknown solver {key:?} (one of {})",
+                        known.join(", ")
+                    );
+                    std::process::exit(2)
+                })
+            })
+            .collect(),
+        Err(_) => solvers.to_vec(),
+    };
+
     let mut outcomes = Vec::new();
-    for (name, method, factor) in [
-        ("colony jacobi 0.5", Method::Jacobi, 0.5),
-        ("colony gauss_seidel", Method::GaussSeidel, 1.0),
-        ("colony pgs", Method::Pgs, 1.0),
-        ("colony apgd", Method::Apgd, 1.0),
-        ("colony interior_point", Method::InteriorPoint, 1.0),
-        ("colony fire", Method::Fire, 1.0),
-    ] {
+    for (_, name, method, factor) in chosen {
         let o = relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000);
         let unit = if method == Method::InteriorPoint {
             "factorisations"
