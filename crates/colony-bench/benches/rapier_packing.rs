@@ -19,7 +19,7 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use colony_cli::bench::{dense_packing, displacement_cost, relax_packing};
+use colony_cli::bench::{dense_packing, displacement_cost, packing_solvers, relax_packing};
 use colony_kernel::geometry::{grid_pairs, max_overlap, packing_fraction};
 use colony_kernel::relaxation::Method;
 use colony_kernel::{DVec2, ball_mass};
@@ -45,43 +45,22 @@ fn main() {
     let mean_r = r.iter().sum::<f64>() / n as f64;
     let tolerance = 1e-3 * mean_r;
 
-    let solvers = [
-        ("jacobi", "colony jacobi 0.5", Method::Jacobi, 0.5),
-        (
-            "gauss_seidel",
-            "colony gauss_seidel",
-            Method::GaussSeidel,
-            1.0,
-        ),
-        ("pgs", "colony pgs", Method::Pgs, 1.0),
-        ("apgd", "colony apgd", Method::Apgd, 1.0),
-        (
-            "interior_point",
-            "colony interior_point",
-            Method::InteriorPoint,
-            1.0,
-        ),
-        ("fire", "colony fire", Method::Fire, 1.0),
-    ];
-    let chosen: Vec<_> = match std::env::var("COLONY_BENCH_SOLVERS") {
-        Ok(list) => list
-            .split(',')
-            .map(|key| {
-                *solvers.iter().find(|s| s.0 == key).unwrap_or_else(|| {
-                    let known: Vec<&str> = solvers.iter().map(|s| s.0).collect();
-                    eprintln!(
-                        "COLONY_BENCH_SOLVERS: unknown solver {key:?} (one of {})",
-                        known.join(", ")
-                    );
-                    std::process::exit(2)
-                })
-            })
-            .collect(),
-        Err(_) => solvers.to_vec(),
-    };
+    // Six of the CLI's eight: `jacobi_averaged` and `mprgp` add nothing here.
+    let names = std::env::var("COLONY_BENCH_SOLVERS")
+        .unwrap_or_else(|_| "jacobi,gauss_seidel,pgs,apgd,interior_point,fire".into());
+    let names: Vec<String> = names.split(',').map(String::from).collect();
+    let chosen = packing_solvers(&names).unwrap_or_else(|e| {
+        eprintln!("COLONY_BENCH_SOLVERS: {e}");
+        std::process::exit(2)
+    });
 
     let mut outcomes = Vec::new();
-    for (_, name, method, factor) in chosen {
+    for (key, method, factor) in chosen {
+        let name = if factor == 1.0 {
+            format!("colony {key}")
+        } else {
+            format!("colony {key} {factor}")
+        };
         let o = relax_packing(&x0, &r, &m, method, factor, tolerance, 100_000);
         let unit = if method == Method::InteriorPoint {
             "factorisations"
@@ -89,7 +68,7 @@ fn main() {
             "sweeps"
         };
         outcomes.push(Outcome {
-            name: name.into(),
+            name,
             wall_s: o.wall_s,
             work: format!("{} {unit}", o.sweeps),
             converged: o.converged,

@@ -552,11 +552,15 @@ pub const PACKING_SOLVERS: [PackingSolver; 8] = [
     ("fire", Method::Fire, 1.0),
 ];
 
-/// The solvers of [`PACKING_SOLVERS`] that `names` names, in their order.
+/// The solvers of [`PACKING_SOLVERS`] that `names` names, in their order; all of them for no
+/// names.
 ///
 /// # Errors
 /// [`CliError::Input`] naming the first name that is none of them.
 pub fn packing_solvers(names: &[String]) -> Result<Vec<PackingSolver>, CliError> {
+    if names.is_empty() {
+        return Ok(PACKING_SOLVERS.to_vec());
+    }
     names
         .iter()
         .map(|name| {
@@ -772,6 +776,7 @@ mod tests {
         );
         let all: Vec<String> = PACKING_SOLVERS.iter().map(|s| s.0.to_owned()).collect();
         assert_eq!(packing_solvers(&all).unwrap(), PACKING_SOLVERS);
+        assert_eq!(packing_solvers(&[]).unwrap(), PACKING_SOLVERS);
         let err = packing_solvers(&names(&["apgd", "multigrid"])).unwrap_err();
         assert!(
             matches!(&err, CliError::Input(m) if m.starts_with(

@@ -149,12 +149,9 @@ pub enum Command {
         /// Discs of the dense-packing comparison (0: skip).
         #[arg(long, default_value_t = 3_000)]
         packing: usize,
-        /// The solvers the dense-packing comparison runs (comma-separated, in this order).
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "jacobi,jacobi_averaged,gauss_seidel,pgs,apgd,mprgp,interior_point,fire"
-        )]
+        /// The solvers the dense-packing comparison runs (comma-separated, in this order; all
+        /// eight of the table in docs/performance.md without it).
+        #[arg(long, value_delimiter = ',')]
         packing_solvers: Vec<String>,
         /// Grains of the memory probe (0: skip).
         #[arg(long, default_value_t = 1_000_000)]
