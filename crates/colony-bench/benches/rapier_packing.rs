@@ -7,8 +7,8 @@
 //! `cargo bench -p colony-bench --bench rapier_packing` prints the table (CSV) and writes
 //! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
 //! the disc count; `COLONY_BENCH_SOLVERS`, comma-separated, which of colony's solvers run beside
-//! rapier2d: all six by default, and at 10⁵ discs plain Jacobi and Gauss–Seidel would spend
-//! their 10⁵-sweep cap for an hour or more).
+//! rapier2d: all six by default; at 10⁵ discs plain Jacobi ran 14 minutes without finishing,
+//! `docs/performance.md`).
 //!
 //! rapier is a rigid-body engine: there is no "relax" call, so its world (no gravity, no
 //! friction, no restitution, no sleeping, linear damping 5 so the pushed-apart discs come to rest, 60 Hz
