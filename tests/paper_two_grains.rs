@@ -238,7 +238,9 @@ fn spring_dashpot_alone_leaves_the_unphysical_overlap() {
     // leaves at the growth rate and keeps going.
     let t = run(&scenario("paper_spring_dashpot_stiff.json"));
     let last = t.rows.last().unwrap();
-    let gap = dist(&last.tracked[1].position, &last.tracked[0].position) - 0.2;
+    let apart =
+        |r: &colony::cli::simulate::Row| dist(&r.tracked[1].position, &r.tracked[0].position);
+    let gap = apart(last) - 0.2;
     assert!(gap > 0.05, "bud only {gap} away");
     // After maturity (t = 0.75) nothing acts on the pair: the two centres part at a steady
     // 0.40, the growth rate, as docs/paper_figures.md says (here over the last 0.2).
@@ -248,8 +250,6 @@ fn spring_dashpot_alone_leaves_the_unphysical_overlap() {
         .rev()
         .find(|r| r.time <= last.time - 0.2 + 1e-9)
         .unwrap();
-    let apart =
-        |r: &colony::cli::simulate::Row| dist(&r.tracked[1].position, &r.tracked[0].position);
     let speed = (apart(last) - apart(earlier)) / (last.time - earlier.time);
     assert!((speed - 0.4).abs() < 0.005, "parting speed {speed}");
     let worst = t.rows.iter().map(|r| r.max_overlap).fold(0.0, f64::max);
