@@ -106,13 +106,42 @@ fn an_overflowing_position_is_reported_with_its_own_grain() {
             grain,
             quantity,
             ..
-        }) => assert_eq!((step, grain, quantity), (1, 1, "position")),
+        }) => assert_eq!((step, grain, quantity), (1, Some(1), "position")),
         other => panic!("an overflow: {other:?}"),
     }
     let g = &sim.grains()[1];
     assert!(g.position.x.is_infinite() && (g.velocity * g.mass).is_finite());
     assert_eq!(sim.stats(), before);
     assert_eq!(sim.last_good_grains()[1].position.x, 1.7e308);
+}
+
+/// A colony whose grains stay finite but whose first moment overflows in the sum is reported
+/// as the colony's, with no grain named. Two grains of mass π start at 2e307 (the sum of their
+/// mass × position, 1.26e308, is finite, as validation requires) and move at 2.5e307 (their
+/// momentum 1.57e308): after one step each is at 4.5e307, and the sum, 2.8e308, overflows.
+#[test]
+fn an_overflowing_centre_of_mass_names_the_colony_not_a_grain() {
+    let text = r#"{ "dimension": 2, "time": { "dt": 1.0, "t_end": 2.0 },
+        "grains": [ { "position": [2e307, 0.0], "radius": 1.0, "velocity": [2.5e307, 0.0] },
+                    { "position": [2e307, 1e300], "radius": 1.0, "velocity": [2.5e307, 0.0] } ] }"#;
+    let s = Scenario::from_json(text, "far.json").unwrap();
+    let mut sim = Simulation::<DVec2>::new(&s).unwrap();
+    let err = sim.step().unwrap_err();
+    match &err {
+        StepFailure::NonFinite {
+            step,
+            grain,
+            quantity,
+            ..
+        } => assert_eq!((*step, *grain, *quantity), (1, None, "centre of mass")),
+        other => panic!("an overflow: {other:?}"),
+    }
+    let message = err.to_string();
+    assert!(
+        message.starts_with("the colony's centre of mass overflows the range of f64 at step 1"),
+        "{message}"
+    );
+    assert!(sim.grains().iter().all(|g| g.position.is_finite()));
 }
 
 /// `auto` detection without budding: all pairs up to [`ALL_PAIRS_MAX`] grains, the grid past it.

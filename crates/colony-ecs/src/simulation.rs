@@ -84,15 +84,18 @@ pub enum StepFailure {
         /// Whether sub-steps were allowed (then more than the cap would have been needed).
         substep: bool,
     },
-    /// A position or velocity stopped being finite.
+    /// A position or velocity stopped being finite, or the colony's centre of mass or momentum
+    /// overflowed while every grain's own state stayed finite.
     NonFinite {
         /// The step that failed (1-based).
         step: u64,
         /// Time at the end of that step.
         time: f64,
-        /// The first grain (in id order) with a non-finite value.
-        grain: u64,
-        /// Which quantity.
+        /// The first grain (in id order) with a non-finite value; `None` when no grain has one
+        /// and the sum over the grains overflowed.
+        grain: Option<u64>,
+        /// Which quantity: `position` or `velocity` of that grain, else `centre of mass` or
+        /// `momentum` of the colony.
         quantity: &'static str,
     },
 }
@@ -148,12 +151,23 @@ impl fmt::Display for StepFailure {
             Self::NonFinite {
                 step,
                 time,
-                grain,
+                grain: Some(grain),
                 quantity,
             } => write!(
                 f,
                 "non-finite {quantity} of grain {grain} at step {step} (t = {time}): the explicit \
                  step is unstable; lower time.dt"
+            ),
+            Self::NonFinite {
+                step,
+                time,
+                grain: None,
+                quantity,
+            } => write!(
+                f,
+                "the colony's {quantity} overflows the range of f64 at step {step} (t = {time}), \
+                 though every grain's position and velocity is finite: masses times positions or \
+                 velocities sum past it; bring the grains nearer the origin or slow them"
             ),
         }
     }
@@ -470,14 +484,18 @@ impl<V: Vector> Simulation<V> {
                 .iter()
                 .find_map(|g| {
                     if !g.position.is_finite() {
-                        Some((g.id, "position"))
+                        Some((Some(g.id), "position"))
                     } else if !g.velocity.is_finite() {
-                        Some((g.id, "velocity"))
+                        Some((Some(g.id), "velocity"))
                     } else {
                         None
                     }
                 })
-                .unwrap_or((u64::MAX, "state"));
+                .unwrap_or(if stats.centre_of_mass.is_finite() {
+                    (None, "momentum")
+                } else {
+                    (None, "centre of mass")
+                });
             return Err(StepFailure::NonFinite {
                 step: clock.step,
                 time: clock.time,

@@ -30,7 +30,7 @@ pub mod locate;
 mod reference;
 mod validate;
 
-pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS, UNIT_TOLERANCE, off_unit_length};
+pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS, Num, UNIT_TOLERANCE, off_unit_length};
 
 pub use reference::TwoGrainCase;
 

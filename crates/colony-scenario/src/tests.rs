@@ -319,6 +319,13 @@ fn every_check_names_its_path_and_its_problem() {
             "after the start time 0",
         ),
         ("time.dt", |s| s.time.dt = 1e-9, "4e9 steps"),
+        // Extreme values in exponent form, not hundreds of digits.
+        (
+            "time.dt",
+            |s| s.time.dt = 1e-300,
+            "e300 steps of 1e-300 from 0 to 4;",
+        ),
+        ("time.dt", |s| s.time.dt = -1e-300, "found -1e-300"),
         ("density", |s| s.density = NAN, "finite"),
         ("density", |s| s.density = 0.0, "must be positive"),
         ("grains", |s| s.grains.clear(), "at least one grain"),
@@ -364,6 +371,30 @@ fn every_check_names_its_path_and_its_problem() {
             "cannot be negative",
         ),
         (
+            "grains[0].radius",
+            |s| s.grains[0].radius = 1e200,
+            "overflows to inf at this radius, found 1e200",
+        ),
+        (
+            "grains[0].position[1]",
+            |s| s.grains[0].position[1] = -1e308,
+            "the colony's centre of mass sums each grain's mass times its position, and passes \
+             the range of f64 at this grain (mass 6.283185307179586, position -1e308)",
+        ),
+        (
+            "grains[0].velocity[0]",
+            |s| s.grains[0].velocity = Some(vec![1e308, 0.0]),
+            "the colony's momentum sums",
+        ),
+        (
+            "grains[1].position[0]",
+            |s| {
+                s.grains[0].position[0] = 1.5e307;
+                s.grains[1].position[0] = 1e308;
+            },
+            "at this grain (mass 1.5707963267948966, position 1e308)",
+        ),
+        (
             "grains[0].mass",
             |s| s.grains[0].mass = Some(6.3),
             "density × volume(radius) = 6.28",
@@ -402,6 +433,11 @@ fn every_check_names_its_path_and_its_problem() {
             "grains[1].growth.max_radius",
             |s| growth(s).max_radius = NAN,
             "finite",
+        ),
+        (
+            "grains[1].growth.max_radius",
+            |s| growth(s).max_radius = 1e160,
+            "density 2 × volume(radius), overflows",
         ),
         (
             "grains[1].growth.max_radius",
@@ -557,6 +593,11 @@ fn every_check_names_its_path_and_its_problem() {
             "positive",
         ),
         ("output.every", |s| s.output.every = Some(0), "positive"),
+        (
+            "budding.daughter.max_radius",
+            |s| budding(s).daughter.max_radius = 1e155,
+            "found 1e155",
+        ),
     ];
     assert_eq!(full().validate(), Ok(()));
     for (k, (path, edit, fragment)) in cases.iter().enumerate() {
@@ -595,6 +636,13 @@ fn values_on_the_accepted_side_of_each_bound_pass() {
             growth(s).initial_radius = Some(0.0);
         }),
         ("the end just after the start", |s| s.time.t_end = 1e-9),
+        ("a position whose first moment is just finite", |s| {
+            s.grains[0].position[0] = 2.8e307;
+        }),
+        ("a radius whose mass is just finite", |s| {
+            s.grains[0].radius = 1e153;
+            s.grains[0].mass = None;
+        }),
         ("exactly the most steps", |s| {
             s.time.dt = 1.0;
             s.time.t_end = MAX_STEPS as f64;

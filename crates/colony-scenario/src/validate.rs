@@ -2,6 +2,8 @@
 
 use std::collections::HashSet;
 
+use std::fmt;
+
 use crate::Scenario;
 
 type Check = Result<(), (String, String)>;
@@ -14,6 +16,32 @@ pub const MAX_GRAINS: u64 = 100_000_000;
 /// the largest one, at most [`MAX_GRAINS`] of them, so every id a run writes stays below `2⁵³`:
 /// an integer every JSON reader holds exactly (as a double), and no overflow.
 pub const MAX_GRAIN_ID: u64 = 1 << 52;
+
+/// A number as a message shows it: the shortest decimal that reads back as the same `f64`, in
+/// exponent form (`1e-300`) outside `1e-5 ≤ |x| < 1e16`, where the plain form would run to
+/// hundreds of digits.
+///
+/// ```
+/// use colony_scenario::Num;
+/// assert_eq!(Num(0.0625).to_string(), "0.0625");
+/// assert_eq!(Num(1e-300).to_string(), "1e-300");
+/// assert_eq!(Num(-2.5e300).to_string(), "-2.5e300");
+/// assert_eq!(Num(f64::INFINITY).to_string(), "inf");
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        let a = x.abs();
+        if !x.is_finite() || x == 0.0 || (1e-5..1e16).contains(&a) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
 
 fn fail(path: impl Into<String>, message: impl Into<String>) -> Check {
     Err((path.into(), message.into()))
@@ -68,7 +96,10 @@ fn unit(path: &str, v: &[f64]) -> Check {
         None => Ok(()),
         Some(length) => fail(
             path,
-            format!("expected a unit vector (a direction), found one of length {length}"),
+            format!(
+                "expected a unit vector (a direction), found one of length {length}",
+                length = Num(length)
+            ),
         ),
     }
 }
@@ -78,6 +109,26 @@ fn ball_volume(dimension: u32, r: f64) -> f64 {
         std::f64::consts::PI * r * r
     } else {
         4.0 / 3.0 * std::f64::consts::PI * r * r * r
+    }
+}
+
+/// A grain of radius `r` must have a finite mass: `density × volume(r)` overflows from about
+/// `r = 1e154` in 2-D (`1e102` in 3-D) at unit density, and an infinite mass turns every mass
+/// share and every invariant into NaN.
+fn massive(path: &str, density: f64, dimension: u32, r: f64) -> Check {
+    let mass = density * ball_volume(dimension, r);
+    if mass.is_finite() {
+        Ok(())
+    } else {
+        fail(
+            path,
+            format!(
+                "the mass, density {} × volume(radius), overflows to {mass} at this radius, \
+                 found {}",
+                Num(density),
+                Num(r)
+            ),
+        )
     }
 }
 
@@ -101,7 +152,7 @@ impl Scenario {
         if t.dt <= 0.0 {
             return fail(
                 "time.dt",
-                format!("the time step must be positive, found {}", t.dt),
+                format!("the time step must be positive, found {}", Num(t.dt)),
             );
         }
         finite("time.t_start", t.t_start)?;
@@ -111,7 +162,8 @@ impl Scenario {
                 "time.t_end",
                 format!(
                     "the end time must come after the start time {}, found {}",
-                    t.t_start, t.t_end
+                    Num(t.t_start),
+                    Num(t.t_end)
                 ),
             );
         }
@@ -122,7 +174,9 @@ impl Scenario {
                 format!(
                     "the run asks for {steps:e} steps of {} from {} to {}; at most {MAX_STEPS:e} \
                      are allowed (raise dt or shorten the run)",
-                    t.dt, t.t_start, t.t_end
+                    Num(t.dt),
+                    Num(t.t_start),
+                    Num(t.t_end)
                 ),
             );
         }
@@ -130,13 +184,14 @@ impl Scenario {
         if self.density <= 0.0 {
             return fail(
                 "density",
-                format!("the density must be positive, found {}", self.density),
+                format!("the density must be positive, found {}", Num(self.density)),
             );
         }
         if self.grains.is_empty() {
             return fail("grains", "expected at least one grain");
         }
         let mut seen = HashSet::new();
+        let (mut moment, mut momentum) = ([0.0; 3], [0.0; 3]);
         for (k, (g, id)) in self.grains.iter().zip(self.grain_ids()).enumerate() {
             let at = format!("grains[{k}]");
             if id > MAX_GRAIN_ID {
@@ -170,8 +225,41 @@ impl Scenario {
             if g.radius < 0.0 {
                 return fail(
                     format!("{at}.radius"),
-                    format!("a radius cannot be negative, found {}", g.radius),
+                    format!("a radius cannot be negative, found {}", Num(g.radius)),
                 );
+            }
+            massive(
+                &format!("{at}.radius"),
+                self.density,
+                self.dimension,
+                g.radius,
+            )?;
+            // The centre of mass and the momentum are sums over the grains of the mass times the
+            // position or velocity: each sum must stay finite, summed in the grains' order.
+            let mass = self.density * ball_volume(self.dimension, g.radius);
+            for (name, v, sums) in [
+                ("position", Some(&g.position), &mut moment),
+                ("velocity", g.velocity.as_ref(), &mut momentum),
+            ] {
+                for (c, &x) in v.into_iter().flatten().enumerate() {
+                    sums[c] += mass * x;
+                    if !sums[c].is_finite() {
+                        return fail(
+                            format!("{at}.{name}[{c}]"),
+                            format!(
+                                "the colony's {} sums each grain's mass times its {name}, and \
+                                 passes the range of f64 at this grain (mass {}, {name} {})",
+                                if name == "position" {
+                                    "centre of mass"
+                                } else {
+                                    "momentum"
+                                },
+                                Num(mass),
+                                Num(x)
+                            ),
+                        );
+                    }
+                }
             }
             if let Some(m) = g.mass {
                 let expected = self.density * ball_volume(self.dimension, g.radius);
@@ -180,7 +268,9 @@ impl Scenario {
                         format!("{at}.mass"),
                         format!(
                             "the mass must equal density × volume(radius) = {expected}, found {m} \
-                             (omit it: it is derived)"
+                             (omit it: it is derived)",
+                            m = Num(m),
+                            expected = Num(expected)
                         ),
                     );
                 }
@@ -194,7 +284,7 @@ impl Scenario {
                         format!("{gp}.mature_time"),
                         format!(
                             "the growth duration cannot be negative, found {}",
-                            growth.mature_time
+                            Num(growth.mature_time)
                         ),
                     );
                 }
@@ -203,7 +293,7 @@ impl Scenario {
                 if r0 < 0.0 {
                     return fail(
                         format!("{gp}.initial_radius"),
-                        format!("a radius cannot be negative, found {r0}"),
+                        format!("a radius cannot be negative, found {r0}", r0 = Num(r0)),
                     );
                 }
                 finite(&format!("{gp}.max_radius"), growth.max_radius)?;
@@ -212,10 +302,17 @@ impl Scenario {
                         format!("{gp}.max_radius"),
                         format!(
                             "the final radius must be at least the initial radius {r0}, found {}",
-                            growth.max_radius
+                            Num(growth.max_radius),
+                            r0 = Num(r0)
                         ),
                     );
                 }
+                massive(
+                    &format!("{gp}.max_radius"),
+                    self.density,
+                    self.dimension,
+                    growth.max_radius,
+                )?;
                 let law = growth.law(g.radius);
                 let expected = law.radius_at(t.t_start);
                 if (expected - g.radius).abs() > 1e-12 * expected.max(1.0) {
@@ -223,7 +320,9 @@ impl Scenario {
                         format!("{at}.radius"),
                         format!(
                             "the growth law gives radius {expected} at the start time {}, found {}",
-                            t.t_start, g.radius
+                            Num(t.t_start),
+                            Num(g.radius),
+                            expected = Num(expected)
                         ),
                     );
                 }
@@ -236,7 +335,7 @@ impl Scenario {
                     "relaxation.tolerance",
                     format!(
                         "the overlap tolerance must be positive, found {}",
-                        r.tolerance
+                        Num(r.tolerance)
                     ),
                 );
             }
@@ -252,7 +351,7 @@ impl Scenario {
                     "relaxation.factor",
                     format!(
                         "the relaxation factor must lie in (0, 2) for the sweeps to converge, found {}",
-                        r.factor
+                        Num(r.factor)
                     ),
                 );
             }
@@ -262,14 +361,14 @@ impl Scenario {
             if c.stiffness <= 0.0 {
                 return fail(
                     "contact_force.stiffness",
-                    format!("the stiffness must be positive, found {}", c.stiffness),
+                    format!("the stiffness must be positive, found {}", Num(c.stiffness)),
                 );
             }
             finite("contact_force.damping", c.damping)?;
             if c.damping < 0.0 {
                 return fail(
                     "contact_force.damping",
-                    format!("the damping cannot be negative, found {}", c.damping),
+                    format!("the damping cannot be negative, found {}", Num(c.damping)),
                 );
             }
         }
@@ -278,14 +377,17 @@ impl Scenario {
             if b.period <= 0.0 {
                 return fail(
                     "budding.period",
-                    format!("the budding period must be positive, found {}", b.period),
+                    format!(
+                        "the budding period must be positive, found {}",
+                        Num(b.period)
+                    ),
                 );
             }
             finite("budding.delay", b.delay)?;
             if b.delay < 0.0 {
                 return fail(
                     "budding.delay",
-                    format!("the delay cannot be negative, found {}", b.delay),
+                    format!("the delay cannot be negative, found {}", Num(b.delay)),
                 );
             }
             finite("budding.daughter.mature_time", b.daughter.mature_time)?;
@@ -294,7 +396,7 @@ impl Scenario {
                     "budding.daughter.mature_time",
                     format!(
                         "the growth duration cannot be negative, found {}",
-                        b.daughter.mature_time
+                        Num(b.daughter.mature_time)
                     ),
                 );
             }
@@ -304,10 +406,16 @@ impl Scenario {
                     "budding.daughter.max_radius",
                     format!(
                         "a bud's final radius must be positive, found {}",
-                        b.daughter.max_radius
+                        Num(b.daughter.max_radius)
                     ),
                 );
             }
+            massive(
+                "budding.daughter.max_radius",
+                self.density,
+                self.dimension,
+                b.daughter.max_radius,
+            )?;
             if b.max_grains == Some(0) {
                 return fail("budding.max_grains", "expected at least 1 grain, found 0");
             }
@@ -331,7 +439,7 @@ impl Scenario {
             if skin <= 0.0 {
                 return fail(
                     "contacts.skin",
-                    format!("the skin must be positive, found {skin}"),
+                    format!("the skin must be positive, found {skin}", skin = Num(skin)),
                 );
             }
         }
@@ -340,7 +448,7 @@ impl Scenario {
             if m.drag < 0.0 {
                 return fail(
                     "medium.drag",
-                    format!("the drag cannot be negative, found {}", m.drag),
+                    format!("the drag cannot be negative, found {}", Num(m.drag)),
                 );
             }
         }
@@ -351,7 +459,7 @@ impl Scenario {
                     "nutrients.growth_layer",
                     format!(
                         "the growth layer must be positive, found {}",
-                        n.growth_layer
+                        Num(n.growth_layer)
                     ),
                 );
             }
@@ -367,7 +475,8 @@ impl Scenario {
                         "the growth layer {} is thinner than the smallest grain radius {smallest}: \
                          a grain's centre lies at least its radius inside the colony's edge, so \
                          no grain would ever grow or bud",
-                        n.growth_layer
+                        Num(n.growth_layer),
+                        smallest = Num(smallest)
                     ),
                 );
             }
