@@ -1,5 +1,6 @@
 //! The numbers behind `docs/figures/` are what the code produces: `colony figures` rewrites
-//! `convergence.csv` and `fig4.csv` byte for byte (the PNGs are drawn from the same runs), and
+//! `convergence.csv`, `fig1.csv`, `fig3.csv` and `fig4.csv` byte for byte (the PNGs are drawn
+//! from the same runs), and
 //! `fig4.csv` says what `docs/paper_figures.md` says of it.
 
 mod common;
@@ -21,7 +22,7 @@ fn the_figures_tables_in_docs_are_reproduced_and_say_what_the_docs_say() {
         "colony figures failed: {}",
         String::from_utf8_lossy(&run.stderr)
     );
-    for csv in ["convergence.csv", "fig4.csv"] {
+    for csv in ["convergence.csv", "fig1.csv", "fig3.csv", "fig4.csv"] {
         let produced = std::fs::read_to_string(out.join(csv)).unwrap();
         let committed = std::fs::read_to_string(repo(&format!("docs/figures/{csv}"))).unwrap();
         assert!(

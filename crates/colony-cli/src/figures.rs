@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use colony_scenario::{MassWeighting, Scenario, Solver, TwoGrainCase};
+use colony_scenario::{MassWeighting, Num, Scenario, Solver, TwoGrainCase};
 use plotters::prelude::*;
 
 use crate::CliError;
@@ -67,8 +67,9 @@ fn discs_at(trace: &Trace, t: f64) -> Vec<Disc> {
         .collect()
 }
 
-/// Writes `fig1.png`, `fig3.png`, `fig4.png` with `fig4.csv` (the numbers of its panels (a)
-/// and (b)), `convergence.png` and `convergence.csv` into `out`, from the paper scenarios in
+/// Writes `fig1.png` and `fig3.png` with `fig1.csv` and `fig3.csv` (the points of their
+/// charts), `fig4.png` with `fig4.csv` (the numbers of its panels (a) and (b)),
+/// `convergence.png` and `convergence.csv` into `out`, from the paper scenarios in
 /// `scenarios`.
 ///
 /// # Errors
@@ -102,6 +103,10 @@ fn figure_1(
     stiff: &Trace,
 ) -> Result<(), CliError> {
     let [panel_a, panel_b] = figure_1_panels(relaxed, growth_only, soft, stiff);
+    write_atomic(
+        &out.join("fig1.csv"),
+        panels_csv(&[&panel_a, &panel_b]).as_bytes(),
+    )?;
     plot::save_png(&out.join("fig1.png"), (1400, 1000), |root| {
         let areas = root.split_evenly((2, 2));
         draw_panel(&areas[0], &panel_a)?;
@@ -186,12 +191,32 @@ fn figure_3(
     growth_only: &Trace,
     case: &TwoGrainCase,
 ) -> Result<(), CliError> {
-    plot::save_panels(
-        &out.join("fig3.png"),
-        (1400, 550),
-        (1, 2),
-        &figure_3_panels(relaxed, growth_only, case),
-    )
+    let panels = figure_3_panels(relaxed, growth_only, case);
+    write_atomic(
+        &out.join("fig3.csv"),
+        panels_csv(&[&panels[0], &panels[1]]).as_bytes(),
+    )?;
+    plot::save_panels(&out.join("fig3.png"), (1400, 550), (1, 2), &panels)
+}
+
+/// The points of a figure's charts, one row each: the chart's letter (`a` for the first), the
+/// curve's legend text (quoted where it holds a comma), and the point, as [`Num`] writes it.
+fn panels_csv(panels: &[&Panel]) -> String {
+    let mut csv = String::from("panel,curve,x,y\n");
+    for (k, panel) in panels.iter().enumerate() {
+        let letter = char::from(b'a' + u8::try_from(k).expect("a few charts"));
+        for curve in &panel.curves {
+            let label = if curve.label.contains(',') {
+                format!("\"{}\"", curve.label.replace('"', "\"\""))
+            } else {
+                curve.label.clone()
+            };
+            for &(x, y) in &curve.points {
+                writeln!(csv, "{letter},{label},{},{}", Num(x), Num(y)).expect("write to String");
+            }
+        }
+    }
+    csv
 }
 
 /// Fig. 3's two charts: (a) the positions before and after the implicit step, with the
@@ -237,8 +262,8 @@ fn figure_3_panels(relaxed: &Trace, growth_only: &Trace, case: &TwoGrainCase) ->
                 PALETTE[0],
                 Mark::Circles,
             ),
-            Curve::new("closed form", exact(1), BLACK, Mark::Line),
-            Curve::new("", exact(0), BLACK, Mark::Line),
+            Curve::new("x_i closed form", exact(1), BLACK, Mark::Line),
+            Curve::new("x_j closed form", exact(0), BLACK, Mark::Line),
         ],
         ..Panel::default()
     };
@@ -816,9 +841,8 @@ mod tests {
                 .iter()
                 .all(|&(_, x)| x == 1.0)
         );
-        // After: the bud forward, the mother back, each on its closed form (the labelled
-        // line is the bud's, the unlabelled the mother's) to the end-of-step weighting's
-        // first-order error, 0.1 dt.
+        // After: the bud forward, the mother back, each on its closed form to the end-of-step
+        // weighting's first-order error, 0.1 dt.
         let on = |after: &[(f64, f64)], closed: &[(f64, f64)]| {
             for &(t, x) in after {
                 let &(_, exact) = closed.iter().find(|&&(s, _)| s == t).unwrap();
@@ -827,8 +851,8 @@ mod tests {
         };
         let bud_after = curve(positions, "x_i after");
         let mother_after = curve(positions, "x_j after");
-        on(bud_after, curve(positions, "closed form"));
-        on(mother_after, curve(positions, ""));
+        on(bud_after, curve(positions, "x_i closed form"));
+        on(mother_after, curve(positions, "x_j closed form"));
         assert!(bud_after.last().unwrap().1 > 1.1 + 0.05);
         assert!(mother_after.last().unwrap().1 < 1.0 - 0.005);
         // (b) Before, the overlap is the bud's radius; after, none.
@@ -853,6 +877,32 @@ mod tests {
         assert_eq!(final_com_and_peak_speed(&t), (10.0, 2.5));
         let still = trace(vec![row(0.25, 1.0, [0.0, 0.0], &[])]);
         assert_eq!(final_com_and_peak_speed(&still), (2.5, 0.0));
+    }
+
+    #[test]
+    fn a_figures_csv_holds_every_point_of_every_chart_by_letter_and_legend() {
+        let chart = |curves: Vec<Curve>| Panel {
+            curves,
+            ..Panel::default()
+        };
+        let a = chart(vec![
+            Curve::new("R_i", vec![(0.5, 0.0), (0.75, 0.1)], BLACK, Mark::Circles),
+            Curve::new("k=0.1, \"soft\"", vec![(1.0, 1e-300)], BLACK, Mark::Line),
+        ]);
+        let b = chart(vec![Curve::new(
+            "after",
+            vec![(2.0, -3e20)],
+            BLACK,
+            Mark::Line,
+        )]);
+        assert_eq!(
+            panels_csv(&[&a, &b]),
+            "panel,curve,x,y\n\
+             a,R_i,0.5,0\n\
+             a,R_i,0.75,0.1\n\
+             a,\"k=0.1, \"\"soft\"\"\",1,1e-300\n\
+             b,after,2,-3e20\n"
+        );
     }
 
     #[test]
