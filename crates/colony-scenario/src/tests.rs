@@ -376,6 +376,15 @@ fn every_check_names_its_path_and_its_problem() {
             "overflows to inf at this radius, found 1e200",
         ),
         (
+            // The volume is finite here; the density times it is not.
+            "grains[0].radius",
+            |s| {
+                s.density = 1e10;
+                s.grains[0].radius = 1e150;
+            },
+            "the mass, density 10000000000 × volume(radius), overflows to inf at this radius",
+        ),
+        (
             "grains[0].position[1]",
             |s| s.grains[0].position[1] = -1e308,
             "the colony's centre of mass sums each grain's mass times its position, and passes \
