@@ -1,7 +1,6 @@
 //! Range and consistency checks, run after parsing. Each failure is `(json path, message)`.
 
 use std::collections::HashSet;
-
 use std::fmt;
 
 use crate::Scenario;
@@ -112,23 +111,23 @@ fn ball_volume(dimension: u32, r: f64) -> f64 {
     }
 }
 
-/// A grain of radius `r` must have a finite mass: `density × volume(r)` overflows from about
-/// `r = 1e154` in 2-D (`1e102` in 3-D) at unit density, and an infinite mass turns every mass
-/// share and every invariant into NaN.
-fn massive(path: &str, density: f64, dimension: u32, r: f64) -> Check {
+/// The mass `density × volume(r)` of a grain of radius `r`, which must be finite: it overflows
+/// from about `r = 1e154` in 2-D (`1e102` in 3-D) at unit density, and an infinite mass turns
+/// every mass share and every invariant into NaN.
+fn massive(path: &str, density: f64, dimension: u32, r: f64) -> Result<f64, (String, String)> {
     let mass = density * ball_volume(dimension, r);
     if mass.is_finite() {
-        Ok(())
+        Ok(mass)
     } else {
-        fail(
-            path,
+        Err((
+            path.into(),
             format!(
                 "the mass, density {} × volume(radius), overflows to {mass} at this radius, \
                  found {}",
                 Num(density),
                 Num(r)
             ),
-        )
+        ))
     }
 }
 
@@ -228,15 +227,14 @@ impl Scenario {
                     format!("a radius cannot be negative, found {}", Num(g.radius)),
                 );
             }
-            massive(
+            // The centre of mass and the momentum are sums over the grains of the mass times the
+            // position or velocity: each sum must stay finite, summed in the grains' order.
+            let mass = massive(
                 &format!("{at}.radius"),
                 self.density,
                 self.dimension,
                 g.radius,
             )?;
-            // The centre of mass and the momentum are sums over the grains of the mass times the
-            // position or velocity: each sum must stay finite, summed in the grains' order.
-            let mass = self.density * ball_volume(self.dimension, g.radius);
             for (name, v, sums) in [
                 ("position", Some(&g.position), &mut moment),
                 ("velocity", g.velocity.as_ref(), &mut momentum),
@@ -262,7 +260,7 @@ impl Scenario {
                 }
             }
             if let Some(m) = g.mass {
-                let expected = self.density * ball_volume(self.dimension, g.radius);
+                let expected = mass;
                 if !m.is_finite() || (m - expected).abs() > 1e-9 * expected.max(f64::MIN_POSITIVE) {
                     return fail(
                         format!("{at}.mass"),
