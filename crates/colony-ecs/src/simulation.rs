@@ -9,7 +9,7 @@ use colony_kernel::forces::SpringDashpot;
 use colony_kernel::growth::GrowthLaw;
 use colony_kernel::relaxation::{Method, RelaxParams};
 use colony_kernel::{Vector, ball_mass};
-use colony_scenario::{BudPattern, MassWeighting, Scenario, Solver};
+use colony_scenario::{BudPattern, MassWeighting, Num, Scenario, Solver};
 
 use crate::components::*;
 use crate::resources::*;
@@ -114,7 +114,8 @@ impl fmt::Display for StepFailure {
                 write!(
                     f,
                     "relaxation did not converge at step {step} (t = {time}): after {iterations} \
-                     sweeps the largest overlap is {max_overlap:e} > tolerance {tolerance:e}"
+                     sweeps the largest overlap is {max_overlap:e} > tolerance {tolerance:e}",
+                    time = Num(*time)
                 )?;
                 if let Some([i, j]) = worst_pair {
                     write!(f, ", between grains {i} and {j}")?;
@@ -136,7 +137,9 @@ impl fmt::Display for StepFailure {
                     f,
                     "unstable explicit step at step {step} (t = {time}): dt = {dt:e} exceeds the \
                      critical time step {critical:e} of the contact between grains {} and {}",
-                    pair[0], pair[1]
+                    pair[0],
+                    pair[1],
+                    time = Num(*time)
                 )?;
                 if *substep {
                     write!(
@@ -156,7 +159,8 @@ impl fmt::Display for StepFailure {
             } => write!(
                 f,
                 "non-finite {quantity} of grain {grain} at step {step} (t = {time}): the explicit \
-                 step is unstable; lower time.dt"
+                 step is unstable; lower time.dt",
+                time = Num(*time)
             ),
             Self::NonFinite {
                 step,
@@ -167,7 +171,8 @@ impl fmt::Display for StepFailure {
                 f,
                 "the colony's {quantity} overflows the range of f64 at step {step} (t = {time}), \
                  though every grain's position and velocity is finite: masses times positions or \
-                 velocities sum past it; bring the grains nearer the origin or slow them"
+                 velocities sum past it; bring the grains nearer the origin or slow them",
+                time = Num(*time)
             ),
         }
     }
@@ -623,5 +628,38 @@ impl<V: Vector> Simulation<V> {
     #[must_use]
     pub fn world(&self) -> &World {
         &self.world
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StepFailure;
+
+    #[test]
+    fn a_failure_names_its_time_in_exponent_form_when_it_is_astronomic() {
+        let at = |time| StepFailure::NonFinite {
+            step: 7,
+            time,
+            grain: Some(3),
+            quantity: "position",
+        };
+        assert_eq!(
+            at(1e300).to_string(),
+            "non-finite position of grain 3 at step 7 (t = 1e300): the explicit step is \
+             unstable; lower time.dt"
+        );
+        assert!(at(0.25).to_string().contains("(t = 0.25)"));
+        let colony = StepFailure::NonFinite {
+            step: 1,
+            time: 0.5,
+            grain: None,
+            quantity: "momentum",
+        };
+        assert!(
+            colony.to_string().starts_with(
+                "the colony's momentum overflows the range of f64 at step 1 (t = 0.5),"
+            ),
+            "{colony}"
+        );
     }
 }
