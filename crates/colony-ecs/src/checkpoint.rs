@@ -8,7 +8,7 @@ use colony_kernel::Vector;
 use colony_kernel::budding::BudState;
 use colony_kernel::geometry::{ContactList, grid_pairs};
 use colony_kernel::growth::GrowthLaw;
-use colony_scenario::Scenario;
+use colony_scenario::{Num, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::components::*;
@@ -143,12 +143,17 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
     );
     if cp.time.to_bits() != now.to_bits() || cp.previous.to_bits() != before.to_bits() {
         return refuse(format!(
-            "time {} and previous {} are not those of step {}, {now} and {before}",
-            cp.time, cp.previous, cp.step
+            "time {} and previous {} are not those of step {}, {} and {}",
+            Num(cp.time),
+            Num(cp.previous),
+            cp.step,
+            Num(now),
+            Num(before)
         ));
     }
     let density = cp.scenario.density;
     let mut ids = std::collections::HashMap::with_capacity(cp.grains.len());
+    let (mut moment, mut momentum) = ([0.0; 3], [0.0; 3]);
     for (k, g) in cp.grains.iter().enumerate() {
         let at = format!("grains[{k}]");
         if let Some(first) = ids.insert(g.id, k) {
@@ -157,20 +162,21 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
         if !(g.radius.is_finite() && g.radius >= 0.0) {
             return refuse(format!(
                 "{at}.radius is {}, not a finite radius ≥ 0",
-                g.radius
+                Num(g.radius)
             ));
         }
         let expected = colony_kernel::ball_mass::<V>(g.radius, density);
         if !(g.mass.is_finite() && (g.mass - expected).abs() <= 1e-9 * expected) {
             return refuse(format!(
-                "{at}.mass is {}, not density × volume(radius) = {expected}",
-                g.mass
+                "{at}.mass is {}, not density × volume(radius) = {}",
+                Num(g.mass),
+                Num(expected)
             ));
         }
         if !(g.relaxation_mass.is_finite() && g.relaxation_mass >= 0.0) {
             return refuse(format!(
                 "{at}.relaxation_mass is {}, not a finite mass ≥ 0",
-                g.relaxation_mass
+                Num(g.relaxation_mass)
             ));
         }
         if let Some(law @ [_, duration, initial, last]) = g.growth {
@@ -192,7 +198,8 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
             for (name, v) in [("last_site", &b.last_site), ("axis", &b.axis)] {
                 if let Some(length) = v.as_deref().and_then(colony_scenario::off_unit_length) {
                     return refuse(format!(
-                        "{at}.budding.{name} has length {length}, not a unit vector"
+                        "{at}.budding.{name} has length {}, not a unit vector",
+                        Num(length)
                     ));
                 }
             }
@@ -212,6 +219,29 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
         }
         if g.birth_time.is_some_and(|t| !t.is_finite()) {
             return refuse(format!("{at}.birth_time is not finite"));
+        }
+        // The centre of mass and the momentum sum the grains' masses times their positions and
+        // velocities: as in a scenario, each sum must stay finite.
+        for (name, v, sums) in [
+            ("position", &g.position, &mut moment),
+            ("velocity", &g.velocity, &mut momentum),
+        ] {
+            for ((c, &x), sum) in v.iter().enumerate().zip(sums.iter_mut()) {
+                *sum += g.mass * x;
+                if !sum.is_finite() {
+                    return refuse(format!(
+                        "{at}.{name}[{c}]: the colony's {} sums each grain's mass times its \
+                         {name}, and passes the range of f64 at this grain (mass {}, {name} {})",
+                        if name == "position" {
+                            "centre of mass"
+                        } else {
+                            "momentum"
+                        },
+                        Num(g.mass),
+                        Num(x)
+                    ));
+                }
+            }
         }
     }
     if let Some(k) = cp.warm_start.1.iter().position(|m| !m.is_finite()) {
@@ -628,6 +658,17 @@ mod tests {
             (
                 |c| c.grains[2].birth_time = Some(f64::NAN),
                 "grains[2].birth_time is not finite",
+            ),
+            // Two grains of mass over a half at the largest f64: each mass times position is
+            // finite, their sum is not.
+            (
+                |c| {
+                    for g in c.grains.iter_mut().filter(|g| g.mass > 0.5).take(2) {
+                        g.position[0] = f64::MAX;
+                    }
+                },
+                ".position[0]: the colony's centre of mass sums each grain's mass times its \
+                 position, and passes the range of f64 at this grain (mass 0.78",
             ),
             (
                 |c| c.grains[0].position.push(0.0),
