@@ -8,7 +8,7 @@ use colony_kernel::Vector;
 use colony_kernel::budding::BudState;
 use colony_kernel::geometry::{ContactList, grid_pairs};
 use colony_kernel::growth::GrowthLaw;
-use colony_scenario::{Num, Scenario};
+use colony_scenario::{ColonySums, Num, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::components::*;
@@ -153,7 +153,7 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
     }
     let density = cp.scenario.density;
     let mut ids = std::collections::HashMap::with_capacity(cp.grains.len());
-    let (mut moment, mut momentum) = ([0.0; 3], [0.0; 3]);
+    let mut sums = ColonySums::default();
     for (k, g) in cp.grains.iter().enumerate() {
         let at = format!("grains[{k}]");
         if let Some(first) = ids.insert(g.id, k) {
@@ -220,28 +220,9 @@ fn check_records<V: Vector>(cp: &Checkpoint) -> Result<(), SetupError> {
         if g.birth_time.is_some_and(|t| !t.is_finite()) {
             return refuse(format!("{at}.birth_time is not finite"));
         }
-        // The centre of mass and the momentum sum the grains' masses times their positions and
-        // velocities: as in a scenario, each sum must stay finite.
-        for (name, v, sums) in [
-            ("position", &g.position, &mut moment),
-            ("velocity", &g.velocity, &mut momentum),
-        ] {
-            for ((c, &x), sum) in v.iter().enumerate().zip(sums.iter_mut()) {
-                *sum += g.mass * x;
-                if !sum.is_finite() {
-                    return refuse(format!(
-                        "{at}.{name}[{c}]: the colony's {} sums each grain's mass times its \
-                         {name}, and passes the range of f64 at this grain (mass {}, {name} {})",
-                        if name == "position" {
-                            "centre of mass"
-                        } else {
-                            "momentum"
-                        },
-                        Num(g.mass),
-                        Num(x)
-                    ));
-                }
-            }
+        // As in a scenario, the centre of mass and the momentum must stay finite.
+        if let Err((field, message)) = sums.add(g.mass, &g.position, Some(&g.velocity)) {
+            return refuse(format!("{at}.{field}: {message}"));
         }
     }
     if let Some(k) = cp.warm_start.1.iter().position(|m| !m.is_finite()) {

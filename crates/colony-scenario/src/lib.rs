@@ -30,7 +30,9 @@ pub mod locate;
 mod reference;
 mod validate;
 
-pub use validate::{MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS, Num, UNIT_TOLERANCE, off_unit_length};
+pub use validate::{
+    ColonySums, MAX_GRAIN_ID, MAX_GRAINS, MAX_STEPS, Num, UNIT_TOLERANCE, off_unit_length,
+};
 
 pub use reference::TwoGrainCase;
 

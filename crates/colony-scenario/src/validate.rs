@@ -131,6 +131,56 @@ fn massive(path: &str, density: f64, dimension: u32, r: f64) -> Result<f64, (Str
     }
 }
 
+/// The colony's first moment `Σ m x` and momentum `Σ m v`, summed grain by grain in a file's
+/// order, from which the centre of mass and the momentum of every output are made: a scenario's
+/// grains and a checkpoint's must keep both finite.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ColonySums {
+    moment: [f64; 3],
+    momentum: [f64; 3],
+}
+
+impl ColonySums {
+    /// Adds a grain of `mass` at `position`, moving at `velocity` (none: at rest).
+    ///
+    /// # Errors
+    /// The field (`position[1]`, `velocity[0]`) whose term takes a sum past the range of `f64`,
+    /// and what is wrong.
+    pub fn add(
+        &mut self,
+        mass: f64,
+        position: &[f64],
+        velocity: Option<&[f64]>,
+    ) -> Result<(), (String, String)> {
+        let parts = [
+            (
+                "position",
+                "centre of mass",
+                Some(position),
+                &mut self.moment,
+            ),
+            ("velocity", "momentum", velocity, &mut self.momentum),
+        ];
+        for (name, what, v, sums) in parts {
+            for ((c, &x), sum) in v.into_iter().flatten().enumerate().zip(sums.iter_mut()) {
+                *sum += mass * x;
+                if !sum.is_finite() {
+                    return Err((
+                        format!("{name}[{c}]"),
+                        format!(
+                            "the colony's {what} sums each grain's mass times its {name}, and \
+                             passes the range of f64 at this grain (mass {}, {name} {})",
+                            Num(mass),
+                            Num(x)
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Scenario {
     /// Checks every value's range and the consistency between values.
     ///
@@ -190,7 +240,7 @@ impl Scenario {
             return fail("grains", "expected at least one grain");
         }
         let mut seen = HashSet::new();
-        let (mut moment, mut momentum) = ([0.0; 3], [0.0; 3]);
+        let mut sums = ColonySums::default();
         for (k, (g, id)) in self.grains.iter().zip(self.grain_ids()).enumerate() {
             let at = format!("grains[{k}]");
             if id > MAX_GRAIN_ID {
@@ -227,38 +277,14 @@ impl Scenario {
                     format!("a radius cannot be negative, found {}", Num(g.radius)),
                 );
             }
-            // The centre of mass and the momentum are sums over the grains of the mass times the
-            // position or velocity: each sum must stay finite, summed in the grains' order.
             let mass = massive(
                 &format!("{at}.radius"),
                 self.density,
                 self.dimension,
                 g.radius,
             )?;
-            for (name, v, sums) in [
-                ("position", Some(&g.position), &mut moment),
-                ("velocity", g.velocity.as_ref(), &mut momentum),
-            ] {
-                for (c, &x) in v.into_iter().flatten().enumerate() {
-                    sums[c] += mass * x;
-                    if !sums[c].is_finite() {
-                        return fail(
-                            format!("{at}.{name}[{c}]"),
-                            format!(
-                                "the colony's {} sums each grain's mass times its {name}, and \
-                                 passes the range of f64 at this grain (mass {}, {name} {})",
-                                if name == "position" {
-                                    "centre of mass"
-                                } else {
-                                    "momentum"
-                                },
-                                Num(mass),
-                                Num(x)
-                            ),
-                        );
-                    }
-                }
-            }
+            sums.add(mass, &g.position, g.velocity.as_deref())
+                .map_err(|(field, message)| (format!("{at}.{field}"), message))?;
             if let Some(m) = g.mass {
                 let expected = mass;
                 if !m.is_finite() || (m - expected).abs() > 1e-9 * expected.max(f64::MIN_POSITIVE) {
