@@ -410,6 +410,12 @@ fn plan_prints_stages_and_detection() {
     );
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.starts_with(
+            "scenario colony-small-2d (2-D, 1 grain at t = 0, 352 steps of dt = 0.015625 to t = 5.5)"
+        ),
+        "{text}"
+    );
     assert!(text.contains("3. Bud             bud_grains"), "{text}");
     // The gates the schedule puts on the explicit step and the logging, and on nothing else.
     let line = |stage: &str| text.lines().find(|l| l.contains(stage)).unwrap_or_default();

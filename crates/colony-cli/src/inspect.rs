@@ -4,9 +4,18 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use colony_ecs::{Plan, StepSystems};
-use colony_scenario::Scenario;
+use colony_scenario::{Num, Scenario};
 
 use crate::CliError;
+
+/// `n` and the noun, plural unless `n` is 1: "1 grain", "352 steps".
+pub(crate) fn counted(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
 
 /// Validates each file; returns the report (one line per file) or the first failures.
 ///
@@ -20,11 +29,11 @@ pub fn validate(files: &[PathBuf]) -> Result<String, CliError> {
             Ok(s) => {
                 writeln!(
                     ok,
-                    "{}: ok ({}-D, {} grains, {} steps)",
+                    "{}: ok ({}-D, {}, {})",
                     file.display(),
                     s.dimension,
-                    s.grains.len(),
-                    s.steps()
+                    counted(s.grains.len() as u64, "grain"),
+                    counted(s.steps(), "step")
                 )
                 .expect("write to String");
             }
@@ -49,14 +58,14 @@ pub fn plan(file: &Path) -> Result<String, CliError> {
     let w = &mut out;
     writeln!(
         w,
-        "scenario {} ({}-D, {} grains at t = {}, {} steps of dt = {} to t = {})",
+        "scenario {} ({}-D, {} at t = {}, {} of dt = {} to t = {})",
         s.name(),
         s.dimension,
-        s.grains.len(),
-        s.time.t_start,
-        s.steps(),
-        s.time.dt,
-        s.time.t_end
+        counted(s.grains.len() as u64, "grain"),
+        Num(s.time.t_start),
+        counted(s.steps(), "step"),
+        Num(s.time.dt),
+        Num(s.time.t_end)
     )
     .expect("write to String");
     writeln!(w, "\nstages, in order, each step:").expect("write to String");

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use colony_scenario::Num;
 use plotters::prelude::*;
 use serde_json::Value;
 
@@ -50,8 +51,11 @@ pub fn render(dir: &Path, field: &str, out: Option<&Path>) -> Result<Vec<PathBuf
     let (discs, lo, hi) = shaded_discs(grains, field).map_err(bad)?;
     let picture = out.map_or_else(|| dir.join("render.png"), Path::to_path_buf);
     let caption = format!(
-        "t = {time}, {} grains, coloured by {field} (dark: {lo}, yellow: {hi})",
-        discs.len()
+        "t = {}, {}, coloured by {field} (dark: {}, yellow: {})",
+        Num(time),
+        crate::inspect::counted(discs.len() as u64, "grain"),
+        Num(lo),
+        Num(hi)
     );
     plot::save_discs(&picture, &dir.display().to_string(), &caption, &discs)?;
     let mut written = vec![picture];

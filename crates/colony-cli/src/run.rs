@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use colony_ecs::{GrainState, Simulation, StepFailure};
 use colony_kernel::{DVec2, DVec3, Vector};
-use colony_scenario::Scenario;
+use colony_scenario::{Num, Scenario};
 use serde::Serialize;
 
 use crate::CliError;
@@ -470,8 +470,9 @@ pub fn draw_colony<V: Vector>(
         path,
         &format!("{name}{projection}"),
         &format!(
-            "t = {time}, {} grains, coloured by generation (dark: 0, yellow: {max_generation})",
-            grains.len()
+            "t = {}, {}, coloured by generation (dark: 0, yellow: {max_generation})",
+            Num(time),
+            crate::inspect::counted(grains.len() as u64, "grain")
         ),
         &discs,
     )
