@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Summarises the stderr of a run traced on this branch (`COLONY_TRACE=1 COLONY_TRACE2=1
-target/release/colony run CUT --force --out DIR 2> LOG`): one line for each solve of a list of
+"""Summarises the stderr of a run traced with docs/bench/experiments/ip_start_trace.patch
+applied (`COLONY_TRACE=1 COLONY_TRACE2=1 target/release/colony run CUT --force --out DIR 2> LOG`,
+docs/performance.md, "What limits the interior steps"): one line for each solve of a list of
 more than 90 000 pairs that made at least 5 factorisations, with its step, pairs and
 factorisations; the share of pairs overlapping at the interior steps' start, their median, 99th
 percentile and largest overlap; how many interior steps were cut below 0.7 of the direction; the
