@@ -155,6 +155,14 @@ fn rapier(x0: &[DVec2], r: &[f64], tolerance: f64) -> Outcome {
             converged = true;
             break;
         }
+        // Progress on `stderr`, for runs that take minutes (10⁵ discs).
+        if steps % 500 == 0 {
+            eprintln!(
+                "rapier2d: step {steps}, largest overlap {:.3} times the tolerance, {wall_s:.1} s \
+                 of steps",
+                worst / tolerance
+            );
+        }
     }
     Outcome {
         name: "rapier2d 0.36".into(),
