@@ -285,18 +285,18 @@ impl Scenario {
             )?;
             sums.add(mass, &g.position, g.velocity.as_deref())
                 .map_err(|(field, message)| (format!("{at}.{field}"), message))?;
-            if let Some(m) = g.mass {
-                if !m.is_finite() || (m - mass).abs() > 1e-9 * mass.max(f64::MIN_POSITIVE) {
-                    return fail(
-                        format!("{at}.mass"),
-                        format!(
-                            "the mass must equal density × volume(radius) = {expected}, found {m} \
-                             (omit it: it is derived)",
-                            m = Num(m),
-                            expected = Num(mass)
-                        ),
-                    );
-                }
+            if let Some(m) = g.mass
+                && (!m.is_finite() || (m - mass).abs() > 1e-9 * mass.max(f64::MIN_POSITIVE))
+            {
+                return fail(
+                    format!("{at}.mass"),
+                    format!(
+                        "the mass must equal density × volume(radius) = {expected}, found {m} \
+                         (omit it: it is derived)",
+                        m = Num(m),
+                        expected = Num(mass)
+                    ),
+                );
             }
             if let Some(growth) = &g.growth {
                 let gp = format!("{at}.growth");
