@@ -3,6 +3,8 @@
 use std::collections::HashSet;
 use std::fmt;
 
+use colony_kernel::{DVec2, DVec3, ball_mass};
+
 use crate::Scenario;
 
 type Check = Result<(), (String, String)>;
@@ -103,19 +105,16 @@ fn unit(path: &str, v: &[f64]) -> Check {
     }
 }
 
-fn ball_volume(dimension: u32, r: f64) -> f64 {
-    if dimension == 2 {
-        std::f64::consts::PI * r * r
-    } else {
-        4.0 / 3.0 * std::f64::consts::PI * r * r * r
-    }
-}
-
 /// The mass `density × volume(r)` of a grain of radius `r`, which must be finite: it overflows
 /// from about `r = 1e154` in 2-D (`1e102` in 3-D) at unit density, and an infinite mass turns
-/// every mass share and every invariant into NaN.
+/// every mass share and every invariant into NaN. The mass is the kernel's own
+/// ([`ball_mass`]), so the check is on the value the run will compute.
 fn massive(path: &str, density: f64, dimension: u32, r: f64) -> Result<f64, (String, String)> {
-    let mass = density * ball_volume(dimension, r);
+    let mass = if dimension == 2 {
+        ball_mass::<DVec2>(r, density)
+    } else {
+        ball_mass::<DVec3>(r, density)
+    };
     if mass.is_finite() {
         Ok(mass)
     } else {
