@@ -8,13 +8,20 @@
 //! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
 //! the disc count; `COLONY_BENCH_SOLVERS`, comma-separated, which of colony's solvers run beside
 //! rapier2d: all six by default; at 10⁵ discs plain Jacobi ran 14 minutes without finishing,
-//! `docs/performance.md`).
+//! `docs/performance.md`; `COLONY_BENCH_RAPIER`, comma-separated, which of rapier's two builds
+//! run: `f32,f64` by default).
 //!
 //! rapier is a rigid-body engine: there is no "relax" call, so its world (no gravity, no
 //! friction, no restitution, no sleeping, linear damping 5 so the pushed-apart discs come to rest, 60 Hz
 //! steps, 4 solver iterations, its defaults otherwise) is stepped until our own measure of the
 //! largest overlap reaches the tolerance, or 20 000 steps; only its steps are timed, as only the
-//! relaxation is for ours (contacts are built beforehand). It computes in `f32`.
+//! relaxation is for ours (contacts are built beforehand).
+//!
+//! It runs in both of its builds, the same engine: `rapier2d`, which computes in `f32`, and
+//! `rapier2d-f64`. At 10⁵ discs the packing is about 297 wide, so a coordinate above 256 is
+//! resolved to 3·10⁻⁵ in `f32`; the last discs to be pushed apart move less than half that in a
+//! step, their coordinates stop changing, and `rapier2d` stalls above the tolerance. Only
+//! `rapier2d-f64` reaches it there (`docs/performance.md`).
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -23,7 +30,6 @@ use colony_cli::bench::{dense_packing, displacement_cost, packing_solvers, relax
 use colony_kernel::geometry::{grid_pairs, max_overlap, packing_fraction};
 use colony_kernel::relaxation::Method;
 use colony_kernel::{DVec2, ball_mass};
-use rapier2d::prelude::*;
 
 struct Outcome {
     name: String,
@@ -75,7 +81,18 @@ fn main() {
             positions: o.positions,
         });
     }
-    outcomes.push(rapier(&x0, &r, tolerance));
+    let builds = std::env::var("COLONY_BENCH_RAPIER").unwrap_or_else(|_| "f32,f64".into());
+    for build in builds.split(',') {
+        let outcome = match build {
+            "f32" => rapier_f32(&x0, &r, tolerance, "rapier2d 0.36"),
+            "f64" => rapier_f64(&x0, &r, tolerance, "rapier2d-f64 0.36"),
+            other => {
+                eprintln!("COLONY_BENCH_RAPIER: unknown build `{other}` (f32, f64)");
+                std::process::exit(2)
+            }
+        };
+        outcomes.push(outcome);
+    }
 
     let cost = |x: &[DVec2]| displacement_cost(x, &x0, &m);
     let best = outcomes
@@ -109,66 +126,75 @@ fn main() {
     println!("wrote {out}/rapier.csv");
 }
 
-fn rapier(x0: &[DVec2], r: &[f64], tolerance: f64) -> Outcome {
-    let mut world = PhysicsWorld {
-        gravity: Vector::ZERO,
-        ..PhysicsWorld::default()
-    };
-    let mut handles = Vec::with_capacity(x0.len());
-    for (x, &radius) in x0.iter().zip(r) {
-        let (h, _) = world.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(Vector::new(x.x as f32, x.y as f32))
-                .linear_damping(5.0)
-                .lock_rotations()
-                .can_sleep(false),
-            ColliderBuilder::ball(radius as f32)
-                .density(1.0)
-                .friction(0.0)
-                .restitution(0.0),
-        );
-        handles.push(h);
-    }
-    let read = |world: &PhysicsWorld| -> Vec<DVec2> {
-        handles
-            .iter()
-            .map(|&h| {
-                let p = world.bodies[h].translation();
-                DVec2::new(f64::from(p.x), f64::from(p.y))
-            })
-            .collect()
-    };
-    let mut steps = 0;
-    let mut converged = false;
-    let mut positions = read(&world);
-    // Only the steps are timed (as only the relaxation is for ours): not the world's set-up nor
-    // our overlap measure between steps.
-    let mut wall_s = 0.0;
-    while steps < 20_000 {
-        let t = Instant::now();
-        world.step();
-        wall_s += t.elapsed().as_secs_f64();
-        steps += 1;
-        positions = read(&world);
-        let (worst, _) = max_overlap(&positions, r, &grid_pairs(&positions, r, 0.0));
-        if worst <= tolerance {
-            converged = true;
-            break;
+macro_rules! rapier_relax {
+    ($name:ident, $krate:ident) => {
+        /// rapier stepped until the largest overlap is within `tolerance` (module docs).
+        fn $name(x0: &[DVec2], r: &[f64], tolerance: f64, name: &str) -> Outcome {
+            use $krate::prelude::*;
+            let mut world = PhysicsWorld {
+                gravity: Vector::ZERO,
+                ..PhysicsWorld::default()
+            };
+            let mut handles = Vec::with_capacity(x0.len());
+            for (x, &radius) in x0.iter().zip(r) {
+                let (h, _) = world.insert(
+                    RigidBodyBuilder::dynamic()
+                        .translation(Vector::new(x.x as Real, x.y as Real))
+                        .linear_damping(5.0)
+                        .lock_rotations()
+                        .can_sleep(false),
+                    ColliderBuilder::ball(radius as Real)
+                        .density(1.0)
+                        .friction(0.0)
+                        .restitution(0.0),
+                );
+                handles.push(h);
+            }
+            let read = |world: &PhysicsWorld| -> Vec<DVec2> {
+                handles
+                    .iter()
+                    .map(|&h| {
+                        let p = world.bodies[h].translation();
+                        DVec2::new(f64::from(p.x), f64::from(p.y))
+                    })
+                    .collect()
+            };
+            let mut steps = 0;
+            let mut converged = false;
+            let mut positions = read(&world);
+            // Only the steps are timed (as only the relaxation is for ours): not the world's
+            // set-up nor our overlap measure between steps.
+            let mut wall_s = 0.0;
+            while steps < 20_000 {
+                let t = Instant::now();
+                world.step();
+                wall_s += t.elapsed().as_secs_f64();
+                steps += 1;
+                positions = read(&world);
+                let (worst, _) = max_overlap(&positions, r, &grid_pairs(&positions, r, 0.0));
+                if worst <= tolerance {
+                    converged = true;
+                    break;
+                }
+                // Progress on `stderr`, for runs that take minutes (10⁵ discs).
+                if steps % 500 == 0 {
+                    eprintln!(
+                        "{name}: step {steps}, largest overlap {:.3} times the tolerance, \
+                         {wall_s:.1} s of steps",
+                        worst / tolerance
+                    );
+                }
+            }
+            Outcome {
+                name: name.into(),
+                wall_s,
+                work: format!("{steps} steps"),
+                converged,
+                positions,
+            }
         }
-        // Progress on `stderr`, for runs that take minutes (10⁵ discs).
-        if steps % 500 == 0 {
-            eprintln!(
-                "rapier2d: step {steps}, largest overlap {:.3} times the tolerance, {wall_s:.1} s \
-                 of steps",
-                worst / tolerance
-            );
-        }
-    }
-    Outcome {
-        name: "rapier2d 0.36".into(),
-        wall_s,
-        work: format!("{steps} steps"),
-        converged,
-        positions,
-    }
+    };
 }
+
+rapier_relax!(rapier_f32, rapier2d);
+rapier_relax!(rapier_f64, rapier2d_f64);
