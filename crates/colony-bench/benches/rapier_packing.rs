@@ -8,8 +8,8 @@
 //! `docs/bench/rapier.csv` (`COLONY_BENCH_OUT` overrides the directory; `COLONY_BENCH_GRAINS`
 //! the disc count; `COLONY_BENCH_SOLVERS`, comma-separated, which of colony's solvers run beside
 //! rapier2d: all six by default; at 10⁵ discs plain Jacobi ran 14 minutes without finishing,
-//! `docs/performance.md`; `COLONY_BENCH_RAPIER`, comma-separated, which of rapier's two builds
-//! run: `f32,f64` by default).
+//! `docs/performance.md`; `COLONY_BENCH_RAPIER`, comma-separated, which rapier runs:
+//! `f32,f32_centred,f64` by default).
 //!
 //! rapier is a rigid-body engine: there is no "relax" call, so its world (no gravity, no
 //! friction, no restitution, no sleeping, linear damping 5 so the pushed-apart discs come to rest, 60 Hz
@@ -17,11 +17,13 @@
 //! largest overlap reaches the tolerance, or 20 000 steps; only its steps are timed, as only the
 //! relaxation is for ours (contacts are built beforehand).
 //!
-//! It runs in both of its builds, the same engine: `rapier2d`, which computes in `f32`, and
-//! `rapier2d-f64`. At 10⁵ discs the packing is about 297 wide, so a coordinate above 256 is
-//! resolved to 3·10⁻⁵ in `f32`; the last discs to be pushed apart move less than half that in a
-//! step, their coordinates stop changing, and `rapier2d` stalls above the tolerance. Only
-//! `rapier2d-f64` reaches it there (`docs/performance.md`).
+//! It runs three ways: `rapier2d`, which computes in `f32`, on the packing as it is (`f32`, a
+//! corner at the origin) and moved so that its centre is at the origin (`f32_centred`; the
+//! positions are moved back for our measures), and `rapier2d-f64`, the same engine in `f64`
+//! (`f64`). At 10⁵ discs the packing is about 297 wide, so in `f32` a coordinate above 256 is
+//! resolved to 3·10⁻⁵; the last discs to be pushed apart move by about that or less in a step,
+//! such coordinates stop changing, and `f32` stalls above the tolerance. Centred, no coordinate
+//! passes about 150 and `f32_centred` reaches it, as `f64` does (`docs/performance.md`).
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -81,13 +83,18 @@ fn main() {
             positions: o.positions,
         });
     }
-    let builds = std::env::var("COLONY_BENCH_RAPIER").unwrap_or_else(|_| "f32,f64".into());
-    for build in builds.split(',') {
-        let outcome = match build {
-            "f32" => rapier_f32(&x0, &r, tolerance, "rapier2d 0.36"),
-            "f64" => rapier_f64(&x0, &r, tolerance, "rapier2d-f64 0.36"),
+    let runs =
+        std::env::var("COLONY_BENCH_RAPIER").unwrap_or_else(|_| "f32,f32_centred,f64".into());
+    for run in runs.split(',') {
+        let outcome = match run {
+            "f32" => rapier_f32(&x0, &r, tolerance, DVec2::ZERO, "rapier2d 0.36"),
+            "f64" => rapier_f64(&x0, &r, tolerance, DVec2::ZERO, "rapier2d-f64 0.36"),
+            "f32_centred" => {
+                let centre = x0.iter().fold(DVec2::ZERO, |a, &b| a + b) / n as f64;
+                rapier_f32(&x0, &r, tolerance, centre, "rapier2d 0.36 centred")
+            }
             other => {
-                eprintln!("COLONY_BENCH_RAPIER: unknown build `{other}` (f32, f64)");
+                eprintln!("COLONY_BENCH_RAPIER: unknown run `{other}` (f32, f32_centred, f64)");
                 std::process::exit(2)
             }
         };
@@ -128,8 +135,9 @@ fn main() {
 
 macro_rules! rapier_relax {
     ($name:ident, $krate:ident) => {
-        /// rapier stepped until the largest overlap is within `tolerance` (module docs).
-        fn $name(x0: &[DVec2], r: &[f64], tolerance: f64, name: &str) -> Outcome {
+        /// rapier stepped until the largest overlap is within `tolerance`, with `origin` at its
+        /// origin (module docs).
+        fn $name(x0: &[DVec2], r: &[f64], tolerance: f64, origin: DVec2, name: &str) -> Outcome {
             use $krate::prelude::*;
             let mut world = PhysicsWorld {
                 gravity: Vector::ZERO,
@@ -139,7 +147,10 @@ macro_rules! rapier_relax {
             for (x, &radius) in x0.iter().zip(r) {
                 let (h, _) = world.insert(
                     RigidBodyBuilder::dynamic()
-                        .translation(Vector::new(x.x as Real, x.y as Real))
+                        .translation(Vector::new(
+                            (x.x - origin.x) as Real,
+                            (x.y - origin.y) as Real,
+                        ))
                         .linear_damping(5.0)
                         .lock_rotations()
                         .can_sleep(false),
@@ -155,7 +166,7 @@ macro_rules! rapier_relax {
                     .iter()
                     .map(|&h| {
                         let p = world.bodies[h].translation();
-                        DVec2::new(f64::from(p.x), f64::from(p.y))
+                        DVec2::new(f64::from(p.x), f64::from(p.y)) + origin
                     })
                     .collect()
             };
