@@ -1,7 +1,8 @@
 //! The numbers behind `docs/figures/` are what the code produces: `colony figures` rewrites
 //! `convergence.csv`, `fig1.csv`, `fig3.csv` and `fig4.csv` byte for byte (the PNGs are drawn
 //! from the same runs), and
-//! `fig4.csv` says what `docs/paper_figures.md` says of it.
+//! `fig4.csv` says what `docs/paper_figures.md` says of it. The guide's picture of the small
+//! colony is redrawn byte for byte by the two commands beside it.
 
 mod common;
 
@@ -36,6 +37,58 @@ fn the_figures_tables_in_docs_are_reproduced_and_say_what_the_docs_say() {
         let len = std::fs::metadata(out.join(png)).map_or(0, |m| m.len());
         assert!(len > 0, "{png} was not written");
     }
+}
+
+/// `docs/guide.md` shows `docs/figures/colony_small_2d.png` as made by `colony run
+/// scenarios/colony_small_2d.json --force` and `colony render out/colony_small_2d --out …`, run
+/// from the repository root. The same two commands, run in a scratch directory with the same
+/// relative output directory (the picture's title is that path), must draw it byte for byte:
+/// a change that moves the colony's grains makes the committed picture stale, and this says so.
+#[test]
+fn the_guides_small_colony_picture_is_what_its_commands_draw() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo("scenarios/colony_small_2d.json");
+    let run = colony(
+        dir.path(),
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            "out/colony_small_2d",
+        ],
+        None,
+    );
+    assert!(
+        run.status.success(),
+        "colony run failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let render = colony(
+        dir.path(),
+        &[
+            "render",
+            "out/colony_small_2d",
+            "--out",
+            "colony_small_2d.png",
+        ],
+        None,
+    );
+    assert!(
+        render.status.success(),
+        "colony render failed: {}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let produced = std::fs::read(dir.path().join("colony_small_2d.png")).unwrap();
+    let committed = std::fs::read(repo("docs/figures/colony_small_2d.png")).unwrap();
+    assert!(
+        produced == committed,
+        "docs/figures/colony_small_2d.png is stale: rerun `cargo run --release -- run \
+         scenarios/colony_small_2d.json --force` and `cargo run --release -- render \
+         out/colony_small_2d --out docs/figures/colony_small_2d.png` ({} bytes drawn, {} \
+         committed)",
+        produced.len(),
+        committed.len()
+    );
 }
 
 /// What `docs/paper_figures.md` says of Fig. 4, read from its numbers: for every growth time
