@@ -48,36 +48,27 @@ fn the_figures_tables_in_docs_are_reproduced_and_say_what_the_docs_say() {
 fn the_guides_small_colony_picture_is_what_its_commands_draw() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo("scenarios/colony_small_2d.json");
-    let run = colony(
-        dir.path(),
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            "out/colony_small_2d",
-        ],
-        None,
-    );
-    assert!(
-        run.status.success(),
-        "colony run failed: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let render = colony(
-        dir.path(),
-        &[
-            "render",
-            "out/colony_small_2d",
-            "--out",
-            "colony_small_2d.png",
-        ],
-        None,
-    );
-    assert!(
-        render.status.success(),
-        "colony render failed: {}",
-        String::from_utf8_lossy(&render.stderr)
-    );
+    let run = [
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        "out/colony_small_2d",
+    ];
+    let render = [
+        "render",
+        "out/colony_small_2d",
+        "--out",
+        "colony_small_2d.png",
+    ];
+    for args in [run, render] {
+        let out = colony(dir.path(), &args, None);
+        assert!(
+            out.status.success(),
+            "colony {} failed: {}",
+            args[0],
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
     let produced = std::fs::read(dir.path().join("colony_small_2d.png")).unwrap();
     let committed = std::fs::read(repo("docs/figures/colony_small_2d.png")).unwrap();
     assert!(
