@@ -38,7 +38,7 @@ use rayon::prelude::*;
 
 use crate::geometry::ContactList;
 use crate::math::Vector;
-use crate::relaxation::{PairMove, RelaxParams, RelaxReport, gathered_move, pair_moves};
+use crate::relaxation::{PairMoves, RelaxParams, RelaxReport};
 
 /// The first step, as a fraction of `Δt_max`.
 pub const DT_START: f64 = 0.3;
@@ -71,7 +71,7 @@ pub(crate) struct Fire<V> {
     /// Whether the last call stopped at its allowance (so the next one continues).
     live: bool,
     /// `ξ_p n_p` of each pair, with its shares.
-    pushes: Vec<PairMove<V>>,
+    pushes: PairMoves<V>,
     /// `a_k` of each grain.
     accelerations: Vec<V>,
     /// Positions at the call's start (for the travel allowance).
@@ -86,7 +86,7 @@ impl<V: Vector> Fire<V> {
             alpha: ALPHA_START,
             downhill: 0,
             live: false,
-            pushes: Vec::new(),
+            pushes: PairMoves::new(),
             accelerations: Vec::new(),
             start: Vec::new(),
         }
@@ -133,10 +133,11 @@ pub(crate) fn relax<V: Vector>(
     accelerations.resize(n, V::ZERO);
     start.clear();
     start.extend_from_slice(positions);
+    pushes.set_shares(masses, pairs);
     let mut iterations = 0;
     loop {
         // Pair terms (the full projections), and the largest overlap.
-        let (worst, index) = pair_moves(pushes, positions, radii, masses, pairs, 1.0);
+        let (worst, index) = pushes.update(positions, radii, pairs, 1.0);
         let converged = worst <= params.tolerance;
         if converged || iterations >= params.max_iterations {
             return RelaxReport {
@@ -156,7 +157,7 @@ pub(crate) fn relax<V: Vector>(
             let mut sums = [0.0; 3];
             for (o, a) in acc.iter_mut().enumerate() {
                 let k = c * CHUNK + o;
-                let sum = gathered_move(pushed, incidence, k);
+                let sum = pushed.gathered(incidence, k);
                 *a = sum;
                 let (m, v) = (masses[k], moving[k]);
                 sums[0] += m * sum.dot(v);

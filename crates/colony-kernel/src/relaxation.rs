@@ -173,70 +173,90 @@ pub fn shares(mi: f64, mj: f64) -> (f64, f64) {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PairMove<V> {
-    /// `α ξ n`: the full separation this sweep applies to the pair.
-    separation: V,
-    share_i: f64,
-    share_j: f64,
+/// Each pair's move for one sweep, held as two arrays: the shares depend only on the masses,
+/// so they are set once a call ([`PairMoves::set_shares`]) and a sweep writes only the
+/// separations (half the bytes a sweep used to write, and no division per pair).
+#[derive(Clone, Debug)]
+pub(crate) struct PairMoves<V> {
+    /// `α ξ n`: the full separation this sweep applies to each pair.
+    pub(crate) separations: Vec<V>,
+    /// Each pair's [`shares`] `(share_i, share_j)`.
+    shares: Vec<(f64, f64)>,
 }
 
-/// Sets every pair's move `α ξ n` with its shares from the current positions, a slot per pair;
-/// returns the largest overlap and its pair (first on ties). `Jacobi`'s sweep and `Fire`'s
-/// pushes.
-pub(crate) fn pair_moves<V: Vector>(
-    moves: &mut Vec<PairMove<V>>,
-    positions: &[V],
-    radii: &[f64],
-    masses: &[f64],
-    pairs: &[Pair],
-    factor: f64,
-) -> (f64, Option<usize>) {
-    moves.resize(
-        pairs.len(),
-        PairMove {
-            separation: V::ZERO,
-            share_i: 0.0,
-            share_j: 0.0,
-        },
-    );
-    let (worst, index) = moves
-        .par_iter_mut()
-        .zip(pairs.par_iter())
-        .enumerate()
-        .with_min_len(MIN_PARALLEL_LEN)
-        .map(|(p, (mv, &[i, j]))| {
-            let (i, j) = (i as usize, j as usize);
-            let (n, dist) = normal_and_distance(positions[i], positions[j]);
-            let xi = (radii[i] + radii[j] - dist).max(0.0);
-            let (share_i, share_j) = shares(masses[i], masses[j]);
-            *mv = PairMove {
-                separation: n * (factor * xi),
-                share_i,
-                share_j,
-            };
-            (xi, p)
-        })
-        .reduce(|| (0.0, usize::MAX), pick_worst);
-    (worst, (worst > 0.0).then_some(index))
+impl<V> Default for PairMoves<V> {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
-/// Grain `k`'s move: its shares of its pairs' moves, summed in incidence order.
-pub(crate) fn gathered_move<V: Vector>(
-    moves: &[PairMove<V>],
-    incidence: &crate::geometry::Incidence,
-    k: usize,
-) -> V {
-    let mut dx = V::ZERO;
-    for (p, first) in incidence.of(k) {
-        let mv = moves[p as usize];
-        if first {
-            dx += mv.separation * mv.share_i;
-        } else {
-            dx -= mv.separation * mv.share_j;
+impl<V> PairMoves<V> {
+    /// No pairs yet; the buffers grow on first use.
+    pub(crate) const fn new() -> Self {
+        Self {
+            separations: Vec::new(),
+            shares: Vec::new(),
         }
     }
-    dx
+}
+
+impl<V: Vector> PairMoves<V> {
+    /// Sets every pair's shares from the masses, which stay fixed through a call.
+    pub(crate) fn set_shares(&mut self, masses: &[f64], pairs: &[Pair]) {
+        self.shares.clear();
+        self.shares.resize(pairs.len(), (0.0, 0.0));
+        self.shares
+            .par_iter_mut()
+            .zip(pairs.par_iter())
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|(s, &[i, j])| *s = shares(masses[i as usize], masses[j as usize]));
+    }
+
+    /// Sets every pair's move `α ξ n` from the current positions, a slot per pair; returns the
+    /// largest overlap and its pair (first on ties). `Jacobi`'s sweep and `Fire`'s pushes.
+    ///
+    /// # Panics
+    /// If the shares were not set for `pairs` ([`PairMoves::set_shares`]).
+    pub(crate) fn update(
+        &mut self,
+        positions: &[V],
+        radii: &[f64],
+        pairs: &[Pair],
+        factor: f64,
+    ) -> (f64, Option<usize>) {
+        assert_eq!(self.shares.len(), pairs.len(), "shares set for other pairs");
+        self.separations.resize(pairs.len(), V::ZERO);
+        let (worst, index) = self
+            .separations
+            .par_iter_mut()
+            .zip(pairs.par_iter())
+            .enumerate()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .map(|(p, (sep, &[i, j]))| {
+                let (i, j) = (i as usize, j as usize);
+                let (n, dist) = normal_and_distance(positions[i], positions[j]);
+                let xi = (radii[i] + radii[j] - dist).max(0.0);
+                *sep = n * (factor * xi);
+                (xi, p)
+            })
+            .reduce(|| (0.0, usize::MAX), pick_worst);
+        (worst, (worst > 0.0).then_some(index))
+    }
+
+    /// Grain `k`'s move: its shares of its pairs' moves, summed in incidence order.
+    pub(crate) fn gathered(&self, incidence: &crate::geometry::Incidence, k: usize) -> V {
+        let mut dx = V::ZERO;
+        for (p, first) in incidence.of(k) {
+            let p = p as usize;
+            let (separation, (share_i, share_j)) = (self.separations[p], self.shares[p]);
+            if first {
+                dx += separation * share_i;
+            } else {
+                dx -= separation * share_j;
+            }
+        }
+        dx
+    }
 }
 
 /// Vectors shared by the tasks of one colour, as [`Vector::Shared`] atomics. Pairs of one
@@ -272,7 +292,7 @@ impl<V: Vector> SharedVectors<V> {
 /// Reusable buffers and the warm-start memory of the relaxation.
 #[derive(Debug, Default)]
 pub struct Relaxer<V> {
-    moves: Vec<PairMove<V>>,
+    moves: PairMoves<V>,
     /// `JacobiAveraged`: overlapping contacts per grain.
     counts: Vec<u32>,
     /// `Pgs`: accumulated separation of each pair, in `pairs` order.
@@ -360,7 +380,7 @@ impl<V: Vector> Relaxer<V> {
     #[must_use]
     pub fn new() -> Self {
         Self {
-            moves: Vec::new(),
+            moves: PairMoves::new(),
             counts: Vec::new(),
             mu: Vec::new(),
             mu_pairs: Arc::default(),
@@ -691,15 +711,9 @@ impl<V: Vector> Relaxer<V> {
         let pairs = &contacts.pairs[..];
         let averaged = params.method == Method::JacobiAveraged;
         let mut iterations = 0;
+        self.moves.set_shares(masses, pairs);
         loop {
-            let (worst, worst_index) = pair_moves(
-                &mut self.moves,
-                positions,
-                radii,
-                masses,
-                pairs,
-                params.factor,
-            );
+            let (worst, worst_index) = self.moves.update(positions, radii, pairs, params.factor);
             let worst_pair = worst_index.map(|p| pairs[p]);
             if worst <= params.tolerance || iterations >= params.max_iterations {
                 return RelaxReport {
@@ -740,17 +754,18 @@ impl<V: Vector> Relaxer<V> {
                 .for_each(|(k, c)| {
                     *c = incidence
                         .of(k)
-                        .filter(|(p, _)| moves[*p as usize].separation != V::ZERO)
+                        .filter(|(p, _)| moves.separations[*p as usize] != V::ZERO)
                         .count() as u32;
                 });
             let counts = &self.counts;
             self.moves
+                .separations
                 .par_iter_mut()
                 .zip(pairs.par_iter())
                 .with_min_len(MIN_PARALLEL_LEN)
-                .for_each(|(mv, &[i, j])| {
+                .for_each(|(sep, &[i, j])| {
                     let c = counts[i as usize].max(counts[j as usize]).max(1);
-                    mv.separation = mv.separation * (1.0 / f64::from(c));
+                    *sep = *sep * (1.0 / f64::from(c));
                 });
         }
         let moves = &self.moves;
@@ -760,7 +775,7 @@ impl<V: Vector> Relaxer<V> {
             .enumerate()
             .with_min_len(MIN_PARALLEL_LEN)
             .for_each(|(k, (x, d))| {
-                let dx = gathered_move(moves, incidence, k);
+                let dx = moves.gathered(incidence, k);
                 *x += dx;
                 *d += dx;
             });
