@@ -133,7 +133,7 @@ pub(crate) fn relax<V: Vector>(
     accelerations.resize(n, V::ZERO);
     start.clear();
     start.extend_from_slice(positions);
-    pushes.set_shares(masses, pairs);
+    pushes.set_shares(masses, pairs, contacts.incidence());
     let mut iterations = 0;
     loop {
         // Pair terms (the full projections), and the largest overlap.

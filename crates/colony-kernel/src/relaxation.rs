@@ -24,7 +24,7 @@
 //! pair holding a separation is left with a gap. Its `μ` is warm-started from the last call.
 //!
 //! Determinism: `Jacobi` computes per-pair terms in parallel into a slot per pair, then each grain
-//! gathers its own in the fixed order of its [`Incidence`](crate::geometry::Incidence) list. The coloured methods update the
+//! gathers its own in the fixed order of its [`Incidence`] list. The coloured methods update the
 //! pairs of one colour in parallel, and pairs of one colour share no grain, so no value is ever
 //! written by two tasks or read while written. Every floating-point operation happens in the same
 //! order on one thread or many: results are bit-identical whatever the thread count.
@@ -35,7 +35,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use rayon::prelude::*;
 
 use crate::dual;
-use crate::geometry::{ContactList, Pair, adopt_if_same, max_overlap, normal_and_distance};
+use crate::geometry::{
+    ContactList, Incidence, Pair, adopt_if_same, max_overlap, normal_and_distance,
+};
 use crate::math::Vector;
 
 /// Work smaller than this many items runs on the calling thread (rayon splitting costs more).
@@ -173,15 +175,18 @@ pub fn shares(mi: f64, mj: f64) -> (f64, f64) {
     }
 }
 
-/// Each pair's move for one sweep, held as two arrays: the shares depend only on the masses,
-/// so they are set once a call ([`PairMoves::set_shares`]) and a sweep writes only the
-/// separations (half the bytes a sweep used to write, and no division per pair).
+/// Each pair's move for one sweep, and each grain's signed share of it: the shares depend
+/// only on the masses, so they are set once a call ([`PairMoves::set_shares`]), one per entry
+/// of the incidence table, and a sweep writes only the separations (half the bytes a sweep
+/// wrote when each pair held its shares, and no division per pair). The gather then reads the
+/// shares in the table's order and needs no branch on the grain's side of the pair.
 #[derive(Clone, Debug)]
 pub(crate) struct PairMoves<V> {
     /// `α ξ n`: the full separation this sweep applies to each pair.
     pub(crate) separations: Vec<V>,
-    /// Each pair's [`shares`] `(share_i, share_j)`.
-    shares: Vec<(f64, f64)>,
+    /// Per incidence entry, the grain's [`shares`] of its pair: `share_i` for the pair's first
+    /// grain, `−share_j` for its second (so `dx += s · share` is `dx −= s · share_j` exactly).
+    shares: Vec<f64>,
 }
 
 impl<V> Default for PairMoves<V> {
@@ -201,22 +206,23 @@ impl<V> PairMoves<V> {
 }
 
 impl<V: Vector> PairMoves<V> {
-    /// Sets every pair's shares from the masses, which stay fixed through a call.
-    pub(crate) fn set_shares(&mut self, masses: &[f64], pairs: &[Pair]) {
+    /// Sets every incidence entry's share from the masses, which stay fixed through a call.
+    pub(crate) fn set_shares(&mut self, masses: &[f64], pairs: &[Pair], incidence: &Incidence) {
         self.shares.clear();
-        self.shares.resize(pairs.len(), (0.0, 0.0));
+        self.shares.resize(incidence.entries.len(), 0.0);
         self.shares
             .par_iter_mut()
-            .zip(pairs.par_iter())
+            .zip(incidence.entries.par_iter())
             .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(s, &[i, j])| *s = shares(masses[i as usize], masses[j as usize]));
+            .for_each(|(s, &e)| {
+                let [i, j] = pairs[(e >> 1) as usize];
+                let (share_i, share_j) = shares(masses[i as usize], masses[j as usize]);
+                *s = if e & 1 == 1 { share_i } else { -share_j };
+            });
     }
 
     /// Sets every pair's move `α ξ n` from the current positions, a slot per pair; returns the
     /// largest overlap and its pair (first on ties). `Jacobi`'s sweep and `Fire`'s pushes.
-    ///
-    /// # Panics
-    /// If the shares were not set for `pairs` ([`PairMoves::set_shares`]).
     pub(crate) fn update(
         &mut self,
         positions: &[V],
@@ -224,7 +230,6 @@ impl<V: Vector> PairMoves<V> {
         pairs: &[Pair],
         factor: f64,
     ) -> (f64, Option<usize>) {
-        assert_eq!(self.shares.len(), pairs.len(), "shares set for other pairs");
         self.separations.resize(pairs.len(), V::ZERO);
         let (worst, index) = self
             .separations
@@ -244,16 +249,17 @@ impl<V: Vector> PairMoves<V> {
     }
 
     /// Grain `k`'s move: its shares of its pairs' moves, summed in incidence order.
-    pub(crate) fn gathered(&self, incidence: &crate::geometry::Incidence, k: usize) -> V {
+    ///
+    /// # Panics
+    /// If the shares were not set for `incidence` ([`PairMoves::set_shares`]).
+    pub(crate) fn gathered(&self, incidence: &Incidence, k: usize) -> V {
+        let entries = incidence.offsets[k] as usize..incidence.offsets[k + 1] as usize;
         let mut dx = V::ZERO;
-        for (p, first) in incidence.of(k) {
-            let p = p as usize;
-            let (separation, (share_i, share_j)) = (self.separations[p], self.shares[p]);
-            if first {
-                dx += separation * share_i;
-            } else {
-                dx -= separation * share_j;
-            }
+        for (&e, &share) in incidence.entries[entries.clone()]
+            .iter()
+            .zip(&self.shares[entries])
+        {
+            dx += self.separations[(e >> 1) as usize] * share;
         }
         dx
     }
@@ -711,7 +717,7 @@ impl<V: Vector> Relaxer<V> {
         let pairs = &contacts.pairs[..];
         let averaged = params.method == Method::JacobiAveraged;
         let mut iterations = 0;
-        self.moves.set_shares(masses, pairs);
+        self.moves.set_shares(masses, pairs, contacts.incidence());
         loop {
             let (worst, worst_index) = self.moves.update(positions, radii, pairs, params.factor);
             let worst_pair = worst_index.map(|p| pairs[p]);
