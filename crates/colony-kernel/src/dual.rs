@@ -33,7 +33,7 @@ use rayon::prelude::*;
 
 use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
 use crate::math::Vector;
-use crate::relaxation::shares;
+use crate::relaxation::signed_shares;
 
 /// Work on fewer items runs on the calling thread: below this, waking a second thread costs
 /// more than it saves. Chosen on `yeast_colony_3d.json` (`apgd`, 16 384 spheres) on two
@@ -63,8 +63,11 @@ pub(crate) struct Linearised<'a, V> {
     pairs: &'a Arc<[Pair]>,
     inc: &'a Incidence,
     grains: usize,
-    /// Normal, shares and gap of each pair at the linearisation point.
-    lin: Vec<(V, f64, f64, f64)>,
+    /// Normal and gap of each pair at the linearisation point.
+    lin: Vec<(V, f64)>,
+    /// Per incidence entry, the grain's signed share of its pair's separation
+    /// ([`signed_shares`]): a gather needs no branch on the grain's side.
+    shares: Vec<f64>,
 }
 
 impl<'a, V: Vector> Linearised<'a, V> {
@@ -81,15 +84,18 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .map(|&[i, j]| {
                 let (i, j) = (i as usize, j as usize);
                 let (n, dist) = normal_and_distance(positions[i], positions[j]);
-                let (si, sj) = shares(masses[i], masses[j]);
-                (n, si, sj, dist - radii[i] - radii[j])
+                (n, dist - radii[i] - radii[j])
             })
             .collect();
+        let inc = contacts.incidence();
+        let mut shares = Vec::new();
+        signed_shares(&mut shares, masses, pairs, inc);
         Self {
             pairs,
-            inc: contacts.incidence(),
+            inc,
             grains: positions.len(),
             lin,
+            shares,
         }
     }
 
@@ -115,7 +121,17 @@ impl<'a, V: Vector> Linearised<'a, V> {
 
     /// The gap of pair `p` at the linearisation point.
     pub(crate) fn gap(&self, p: usize) -> f64 {
-        self.lin[p].3
+        self.lin[p].1
+    }
+
+    /// Grain `k`'s incidence entries (packed as in [`Incidence::entries`]) with its signed
+    /// shares.
+    fn entries(&self, k: usize) -> impl Iterator<Item = (u32, f64)> + '_ {
+        let range = self.inc.offsets[k] as usize..self.inc.offsets[k + 1] as usize;
+        self.inc.entries[range.clone()]
+            .iter()
+            .copied()
+            .zip(self.shares[range].iter().copied())
     }
 
     /// The grains' moves for pair separations `delta`.
@@ -125,13 +141,9 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for (p, first) in self.inc.of(k) {
-                    let (n, si, sj, _) = self.lin[p as usize];
-                    if first {
-                        s += n * (delta[p as usize] * si);
-                    } else {
-                        s -= n * (delta[p as usize] * sj);
-                    }
+                for (e, share) in self.entries(k) {
+                    let p = (e >> 1) as usize;
+                    s += self.lin[p].0 * (delta[p] * share);
                 }
                 s
             })
@@ -148,7 +160,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
                 .par_iter()
                 .zip(self.lin.par_iter())
                 .with_min_len(MIN_PARALLEL_LEN)
-                .map(|(&[i, j], &(n, _, _, _))| (dx[i as usize] - dx[j as usize]).dot(n)),
+                .map(|(&[i, j], &(n, _))| (dx[i as usize] - dx[j as usize]).dot(n)),
         );
         dx
     }
@@ -162,15 +174,9 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for (p, first) in self.inc.of(k) {
-                    let p = p as usize;
-                    let (n, si, sj, _) = self.lin[p];
-                    let d = y[p] - applied[p];
-                    if first {
-                        s += n * (d * si);
-                    } else {
-                        s -= n * (d * sj);
-                    }
+                for (e, share) in self.entries(k) {
+                    let p = (e >> 1) as usize;
+                    s += self.lin[p].0 * ((y[p] - applied[p]) * share);
                 }
                 s
             })
@@ -178,7 +184,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
         out.par_iter_mut()
             .zip(self.pairs.par_iter().zip(self.lin.par_iter()))
             .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(o, (&[i, j], &(n, _, _, gap)))| {
+            .for_each(|(o, (&[i, j], &(n, gap)))| {
                 *o = gap + (dx[i as usize] - dx[j as usize]).dot(n);
             });
     }
@@ -785,6 +791,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::geometry::ContactList;
     use crate::math::DVec2;
+    use crate::relaxation::shares;
 
     #[test]
     fn apgd_answers_hold_no_pull() {

@@ -175,6 +175,28 @@ pub fn shares(mi: f64, mj: f64) -> (f64, f64) {
     }
 }
 
+/// Sets `out` to each incidence entry's signed [`shares`] of its pair: `share_i` for the pair's
+/// first grain, `−share_j` for its second, so that a gather in incidence order needs no branch
+/// on the grain's side (`dx += s · (−share_j)` is `dx −= s · share_j` exactly: negation and
+/// `a + (−b)` are exact).
+pub(crate) fn signed_shares(
+    out: &mut Vec<f64>,
+    masses: &[f64],
+    pairs: &[Pair],
+    incidence: &Incidence,
+) {
+    out.clear();
+    out.resize(incidence.entries.len(), 0.0);
+    out.par_iter_mut()
+        .zip(incidence.entries.par_iter())
+        .with_min_len(MIN_PARALLEL_LEN)
+        .for_each(|(s, &e)| {
+            let [i, j] = pairs[(e >> 1) as usize];
+            let (share_i, share_j) = shares(masses[i as usize], masses[j as usize]);
+            *s = if e & 1 == 1 { share_i } else { -share_j };
+        });
+}
+
 /// Each pair's move for one sweep, and each grain's signed share of it: the shares depend
 /// only on the masses, so they are set once a call ([`PairMoves::set_shares`]), one per entry
 /// of the incidence table, and a sweep writes only the separations (half the bytes a sweep
@@ -184,8 +206,7 @@ pub fn shares(mi: f64, mj: f64) -> (f64, f64) {
 pub(crate) struct PairMoves<V> {
     /// `α ξ n`: the full separation this sweep applies to each pair.
     pub(crate) separations: Vec<V>,
-    /// Per incidence entry, the grain's [`shares`] of its pair: `share_i` for the pair's first
-    /// grain, `−share_j` for its second (so `dx += s · share` is `dx −= s · share_j` exactly).
+    /// Per incidence entry, the grain's [`signed_shares`] of its pair.
     shares: Vec<f64>,
 }
 
@@ -208,17 +229,7 @@ impl<V> PairMoves<V> {
 impl<V: Vector> PairMoves<V> {
     /// Sets every incidence entry's share from the masses, which stay fixed through a call.
     pub(crate) fn set_shares(&mut self, masses: &[f64], pairs: &[Pair], incidence: &Incidence) {
-        self.shares.clear();
-        self.shares.resize(incidence.entries.len(), 0.0);
-        self.shares
-            .par_iter_mut()
-            .zip(incidence.entries.par_iter())
-            .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(s, &e)| {
-                let [i, j] = pairs[(e >> 1) as usize];
-                let (share_i, share_j) = shares(masses[i as usize], masses[j as usize]);
-                *s = if e & 1 == 1 { share_i } else { -share_j };
-            });
+        signed_shares(&mut self.shares, masses, pairs, incidence);
     }
 
     /// Sets every pair's move `α ξ n` from the current positions, a slot per pair; returns the
