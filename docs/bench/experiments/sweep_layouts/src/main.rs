@@ -83,17 +83,11 @@ fn sweep_pair32(
     w.0
 }
 
-fn sweep_pair16(
-    sep: &mut Vec<DVec2>,
-    sh: &[(f64, f64)],
-    x: &mut [DVec2],
-    r: &[f64],
-    pairs: &[Pair],
-    inc: &Incidence,
-) -> f64 {
+/// The first pass of `pair16` and `entry16`: each pair's separation `α ξ n`, a slot per pair;
+/// returns the largest overlap.
+fn separations(sep: &mut Vec<DVec2>, x: &[DVec2], r: &[f64], pairs: &[Pair]) -> f64 {
     sep.resize(pairs.len(), DVec2::ZERO);
-    let w = sep
-        .par_iter_mut()
+    sep.par_iter_mut()
         .zip(pairs.par_iter())
         .enumerate()
         .with_min_len(MIN)
@@ -104,7 +98,19 @@ fn sweep_pair16(
             *s = n * (0.5 * xi);
             (xi, p)
         })
-        .reduce(|| (0.0, usize::MAX), worst);
+        .reduce(|| (0.0, usize::MAX), worst)
+        .0
+}
+
+fn sweep_pair16(
+    sep: &mut Vec<DVec2>,
+    sh: &[(f64, f64)],
+    x: &mut [DVec2],
+    r: &[f64],
+    pairs: &[Pair],
+    inc: &Incidence,
+) -> f64 {
+    let w = separations(sep, x, r, pairs);
     let sep = &*sep;
     x.par_iter_mut()
         .enumerate()
@@ -117,7 +123,7 @@ fn sweep_pair16(
             }
             *x += dx;
         });
-    w.0
+    w
 }
 
 fn sweep_entry16(
@@ -128,20 +134,7 @@ fn sweep_entry16(
     pairs: &[Pair],
     inc: &Incidence,
 ) -> f64 {
-    sep.resize(pairs.len(), DVec2::ZERO);
-    let w = sep
-        .par_iter_mut()
-        .zip(pairs.par_iter())
-        .enumerate()
-        .with_min_len(MIN)
-        .map(|(p, (s, &[i, j]))| {
-            let (i, j) = (i as usize, j as usize);
-            let (n, d) = normal_and_distance(x[i], x[j]);
-            let xi = (r[i] + r[j] - d).max(0.0);
-            *s = n * (0.5 * xi);
-            (xi, p)
-        })
-        .reduce(|| (0.0, usize::MAX), worst);
+    let w = separations(sep, x, r, pairs);
     let sep = &*sep;
     x.par_iter_mut()
         .enumerate()
@@ -154,7 +147,7 @@ fn sweep_entry16(
             }
             *x += dx;
         });
-    w.0
+    w
 }
 
 fn main() {
@@ -225,11 +218,13 @@ fn main() {
             assert!(finals[0] == finals[1] && finals[1] == finals[2], "variants differ");
             let med = |v: &Vec<f64>| { let mut s = v.clone(); s.sort_by(f64::total_cmp); (s[0], s[s.len() / 2]) };
             let r: Vec<String> = t.iter().map(|v| { let (mn, md) = med(v); format!("min {:.3e} med {:.3e}", mn, md) }).collect();
-            let ratio: Vec<f64> = (0..reps).map(|k| t[0][k] / t[2][k]).collect();
-            let rb: Vec<f64> = (0..reps).map(|k| t[0][k] / t[1][k]).collect();
-            let mut rs = ratio.clone(); rs.sort_by(f64::total_cmp);
-            let mut rbs = rb.clone(); rbs.sort_by(f64::total_cmp);
-            println!("threads {threads}: pair32 {} | pair16 {} | entry16 {} | paired pair32/pair16 median {:.3} [{:.3}..{:.3}] pair32/entry16 median {:.3} [{:.3}..{:.3}]", r[0], r[1], r[2], rbs[reps/2], rbs[0], rbs[reps-1], rs[reps/2], rs[0], rs[reps-1]);
+            // Repeat by repeat, pair32's time over the variant's: median [least..most].
+            let paired = |v: usize| {
+                let mut q: Vec<f64> = (0..reps).map(|k| t[0][k] / t[v][k]).collect();
+                q.sort_by(f64::total_cmp);
+                format!("median {:.3} [{:.3}..{:.3}]", q[reps / 2], q[0], q[reps - 1])
+            };
+            println!("threads {threads}: pair32 {} | pair16 {} | entry16 {} | paired pair32/pair16 {} pair32/entry16 {}", r[0], r[1], r[2], paired(1), paired(2));
         });
     }
 }
