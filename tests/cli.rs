@@ -480,7 +480,7 @@ fn bench_skips_the_parts_set_to_zero_or_none() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     written.sort();
-    assert_eq!(written, ["scaling.csv", "scaling.png"]);
+    assert_eq!(written, ["ceilings.csv", "scaling.csv", "scaling.png"]);
     // A size of 0 is no size: the rows are all of the 100 grains.
     let csv = fs::read_to_string(tmp.path().join("b/scaling.csv")).unwrap();
     let sizes: Vec<&str> = csv
@@ -563,6 +563,7 @@ fn bench_writes_every_part_with_measured_numbers() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for f in [
         "memory.csv",
+        "ceilings.csv",
         "scaling.csv",
         "scaling.png",
         "packing.csv",
@@ -598,6 +599,33 @@ fn bench_writes_every_part_with_measured_numbers() {
             ((n(4) - n(3)) * 1024.0 / n(0) - bytes).abs() <= 0.05,
             "{row:?}"
         );
+    }
+    // The machine's ceilings, each loop on one thread and on two: the triad over 8 values a
+    // grain of the largest size, at least 512 (4096 values here, 24 bytes each), and the
+    // multiply-add chains, 64 tasks of 16 chains of a step for each 8 grains (64 steps here).
+    // The rate is the work over the time, the speed-up the one-thread time over this row's
+    // (each to the digits written).
+    let ceilings = data("ceilings.csv");
+    let kinds: Vec<[&str; 3]> = ceilings.iter().map(|r| [&r[0][..], &r[1], &r[2]]).collect();
+    assert_eq!(
+        kinds,
+        [
+            ["triad_bytes", "1", "98304"],
+            ["triad_bytes", "2", "98304"],
+            ["chain_multiply_adds", "1", "65536"],
+            ["chain_multiply_adds", "2", "65536"],
+        ]
+    );
+    for row in &ceilings {
+        let n = |k: usize| row[k].parse::<f64>().unwrap();
+        assert!(n(3) > 0.0, "{row:?}");
+        assert!((n(4) / (n(2) / n(3) / 1e9) - 1.0).abs() < 1e-3, "{row:?}");
+        let one = ceilings
+            .iter()
+            .find(|o| o[0] == row[0] && o[1] == "1")
+            .unwrap();
+        let ratio = one[3].parse::<f64>().unwrap() / n(3);
+        assert!((n(5) - ratio).abs() <= 6e-4 * (1.0 + ratio), "{row:?}");
     }
     // Two sizes, in random and sorted order, on one and two threads; every time positive (a
     // sweep's marginal time too: five sweeps took longer than one).

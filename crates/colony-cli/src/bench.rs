@@ -7,9 +7,12 @@
 //!   squeezed one (each a child process, so nothing else is resident);
 //! * `scaling.csv`, `scaling.png` — on dense random packings of each `--sizes` N: contact
 //!   detection (cell grid, incidence table, colouring) and one relaxation sweep (`jacobi`,
-//!   `pgs`), on 1 and 2 threads (rayon pools), median of repeats: seconds, grain updates per
-//!   second, speed-up; each packing once in its random order and once sorted along a Z-order
-//!   curve ([`spatial_order`]);
+//!   `pgs`), on 1 and 2 threads (rayon pools, alternating repeat by repeat), median of repeats:
+//!   seconds, grain updates per second, speed-up; each packing once in its random order and once
+//!   sorted along a Z-order curve ([`spatial_order`]); and `ceilings.csv`, what the machine
+//!   gives any loop on 2 threads, measured the same way: STREAM's triad over about as many bytes
+//!   as a sweep of the largest N streams (memory bandwidth), and multiply–add chains in registers
+//!   (arithmetic);
 //! * `packing.csv` — one dense random packing of `--packing` discs relaxed to 1e-3 of the mean
 //!   radius by each solver (the candidate list rebuilt as in a run): wall time, sweeps, cost
 //!   `Σ m |Δx|²` against the lowest found, packing fraction;
@@ -34,6 +37,7 @@ use colony_kernel::relaxation::{Method, RelaxParams, Relaxer};
 use colony_kernel::{DVec2, DVec3, Vector, ball_mass};
 use colony_scenario::{GrainSpec, Scenario, Solver};
 use plotters::prelude::RGBColor;
+use rayon::prelude::*;
 
 use crate::CliError;
 use crate::output::write_atomic;
@@ -376,7 +380,106 @@ struct ScalingRow {
     pgs_s: f64,
 }
 
+/// Runs `f` `repeats` times on each of the two pools, alternating repeat by repeat which pool
+/// goes first, and returns each pool's results in order. The machine's drift (this project's VM
+/// runs the same binary 10–60 % slower from one minute to the next) then falls on both thread
+/// counts alike, so their ratio is measured on the same minutes rather than on minutes apart.
+/// Each run is preceded by a task on every thread of its pool, so that threads which slept
+/// while the other pool ran are awake, as in a run that keeps its pool busy.
+fn alternating<S: Send, T: Send>(
+    pools: &[rayon::ThreadPool; 2],
+    states: &mut [S; 2],
+    repeats: usize,
+    f: impl Fn(&mut S) -> T + Sync,
+) -> [Vec<T>; 2] {
+    let mut results = [Vec::new(), Vec::new()];
+    for rep in 0..repeats {
+        for k in [rep % 2, 1 - rep % 2] {
+            let state = &mut states[k];
+            pools[k].broadcast(|_| ());
+            let t = pools[k].install(|| f(state));
+            results[k].push(t);
+        }
+    }
+    results
+}
+
+/// STREAM's triad `c = a + 1.5 b` over arrays of `len` values on 1 and 2 threads,
+/// alternating: the median seconds of one pass on each, and the bytes a pass counts (24 a
+/// value, STREAM's convention: the write-allocate read of `c` is not counted).
+fn triad(pools: &[rayon::ThreadPool; 2], len: usize, repeats: usize) -> ([f64; 2], f64) {
+    let (a, b) = (vec![1.0_f64; len], vec![2.0_f64; len]);
+    let mut cs = [vec![0.0_f64; len], vec![0.0_f64; len]];
+    let pass = |c: &mut Vec<f64>| {
+        let t = Instant::now();
+        c.par_iter_mut()
+            .zip(a.par_iter().zip(&b))
+            .with_min_len(1 << 16)
+            .for_each(|(c, (a, b))| *c = a + 1.5 * b);
+        t.elapsed().as_secs_f64()
+    };
+    alternating(pools, &mut cs, 1, pass);
+    let times = alternating(pools, &mut cs, repeats, pass).map(median);
+    (times, (3 * 8 * len) as f64)
+}
+
+/// Independent multiply–add chains that live in registers (16 a task, 64 tasks of `steps`
+/// steps each), on 1 and 2 threads, alternating: the median seconds of one pass on each, and
+/// the multiply–adds a pass makes. No memory traffic and nothing shared, so its speed-up on 2
+/// threads is what the machine gives a loop that is limited by neither.
+fn chains(pools: &[rayon::ThreadPool; 2], steps: usize, repeats: usize) -> ([f64; 2], f64) {
+    const TASKS: usize = 64;
+    const CHAINS: usize = 16;
+    let pass = |(): &mut ()| {
+        let t = Instant::now();
+        let sum: f64 = (0..TASKS)
+            .into_par_iter()
+            .map(|task| {
+                let (m, c) = std::hint::black_box((0.999_999_9, 1e-9));
+                let mut x = [task as f64; CHAINS];
+                for _ in 0..steps {
+                    for x in &mut x {
+                        *x = *x * m + c;
+                    }
+                }
+                x.iter().sum::<f64>()
+            })
+            .sum();
+        std::hint::black_box(sum);
+        t.elapsed().as_secs_f64()
+    };
+    alternating(pools, &mut [(), ()], 1, pass);
+    let times = alternating(pools, &mut [(), ()], repeats, pass).map(median);
+    (times, (TASKS * CHAINS * steps) as f64)
+}
+
 fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
+    let pools = [pool(1)?, pool(2)?];
+    // What the machine gives any loop on 2 threads, beside which the sweeps' speed-ups are
+    // read: the triad over 8 values a grain of the largest N (at 10⁶ grains 192 MB a pass,
+    // about what one Jacobi sweep streams there, six times this machine's L3), and as many
+    // multiply–adds.
+    let largest = sizes.iter().max().copied().unwrap_or(0).max(512);
+    let mut csv = String::from("loop,threads,work,seconds,giga_per_s,speedup\n");
+    for (name, (times, work)) in [
+        ("triad_bytes", triad(&pools, 8 * largest, 21)),
+        ("chain_multiply_adds", chains(&pools, largest / 8, 21)),
+    ] {
+        for (k, &t) in times.iter().enumerate() {
+            let rate = work / t / 1e9;
+            let speedup = times[0] / t;
+            eprintln!(
+                "ceilings: {name} on {} thread(s): {rate:.2}e9 a second, speed-up {speedup:.3}",
+                k + 1
+            );
+            let _ = writeln!(
+                csv,
+                "{name},{},{work},{t:.4e},{rate:.4},{speedup:.3}",
+                k + 1
+            );
+        }
+    }
+    write_atomic(&out.join("ceilings.csv"), csv.as_bytes())?;
     let mut rows = Vec::new();
     for &n in sizes {
         let (x, r) = dense_packing(n, 1);
@@ -385,64 +488,62 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
         let xs: Vec<DVec2> = sorted.iter().map(|&k| x[k as usize]).collect();
         let rs: Vec<f64> = sorted.iter().map(|&k| r[k as usize]).collect();
         let repeats = (2_000_000 / n.max(1)).clamp(7, 21);
-        for ((order, x, r), threads) in [("random", &x, &r), ("morton", &xs, &rs)]
-            .into_iter()
-            .flat_map(|o| [(o, 1), (o, 2)])
-        {
+        for (order, x, r) in [("random", &x, &r), ("morton", &xs, &rs)] {
             let m: Vec<f64> = r.iter().map(|&r| ball_mass::<DVec2>(r, 1.0)).collect();
             let (x, r) = (x.as_slice(), r.as_slice());
-            let row = pool(threads)?.install(|| {
-                let mut detect = Vec::new();
-                let mut contacts = ContactList::new(0, Vec::new());
-                for _ in 0..repeats {
-                    let t = Instant::now();
-                    contacts = ContactList::new(n, grid_pairs(x, r, 0.0));
-                    // Detection as the sweeps use it: the incidence table and the colouring,
-                    // which the list builds on first use, are timed with the grid.
-                    let _ = (contacts.incidence(), contacts.colours());
-                    detect.push(t.elapsed().as_secs_f64());
-                }
-                // The marginal cost of a sweep: (t(1 + SWEEPS) − t(1)) / SWEEPS, so the
-                // per-call set-up (buffers sized, the first measure) is not counted; one relaxer
-                // for all repeats, warmed up by an untimed call, as in a run.
-                let sweep = |method: Method| {
-                    let mut relaxer = Relaxer::new();
-                    let timed = |relaxer: &mut Relaxer<DVec2>, sweeps: u32| {
-                        let params = RelaxParams {
-                            method,
-                            warm_start: 0.0,
-                            ..RelaxParams::jacobi(0.0, sweeps, 0.5)
-                        };
-                        let mut y = x.to_vec();
-                        let mut d = vec![DVec2::ZERO; n];
-                        let t = Instant::now();
-                        relaxer.relax(&mut y, &mut d, r, &m, &contacts, &params);
-                        t.elapsed().as_secs_f64()
+            // Detection as the sweeps use it: the incidence table and the colouring, which the
+            // list builds on first use, are timed with the grid.
+            let mut lists = [(); 2].map(|()| ContactList::new(0, Vec::new()));
+            let detect = alternating(&pools, &mut lists, repeats, |contacts| {
+                let t = Instant::now();
+                *contacts = ContactList::new(n, grid_pairs(x, r, 0.0));
+                let _ = (contacts.incidence(), contacts.colours());
+                t.elapsed().as_secs_f64()
+            });
+            let [contacts, _] = lists;
+            // The marginal cost of a sweep: (t(1 + SWEEPS) − t(1)) / SWEEPS, so the per-call
+            // set-up (buffers sized, the first measure) is not counted; one relaxer per pool
+            // for all repeats, warmed up by an untimed call, as in a run.
+            let sweep = |method: Method| {
+                let timed = |relaxer: &mut Relaxer<DVec2>, sweeps: u32| {
+                    let params = RelaxParams {
+                        method,
+                        warm_start: 0.0,
+                        ..RelaxParams::jacobi(0.0, sweeps, 0.5)
                     };
-                    timed(&mut relaxer, 1);
-                    let one = median((0..repeats).map(|_| timed(&mut relaxer, 1)).collect());
-                    let more = median(
-                        (0..repeats)
-                            .map(|_| timed(&mut relaxer, 1 + SWEEPS))
-                            .collect(),
-                    );
-                    (more - one) / f64::from(SWEEPS)
+                    let mut y = x.to_vec();
+                    let mut d = vec![DVec2::ZERO; n];
+                    let t = Instant::now();
+                    relaxer.relax(&mut y, &mut d, r, &m, &contacts, &params);
+                    t.elapsed().as_secs_f64()
                 };
-                ScalingRow {
+                let mut relaxers = [Relaxer::new(), Relaxer::new()];
+                alternating(&pools, &mut relaxers, 1, |relaxer| timed(relaxer, 1));
+                alternating(&pools, &mut relaxers, repeats, |relaxer| {
+                    (timed(relaxer, 1), timed(relaxer, 1 + SWEEPS))
+                })
+                .map(|times| {
+                    let (one, more): (Vec<f64>, Vec<f64>) = times.into_iter().unzip();
+                    (median(more) - median(one)) / f64::from(SWEEPS)
+                })
+            };
+            let (jacobi, pgs) = (sweep(Method::Jacobi), sweep(Method::Pgs));
+            for (k, detect) in detect.into_iter().enumerate() {
+                let row = ScalingRow {
                     grains: n,
                     order,
                     pairs: contacts.pairs.len(),
-                    threads,
+                    threads: k + 1,
                     detect_s: median(detect),
-                    jacobi_s: sweep(Method::Jacobi),
-                    pgs_s: sweep(Method::Pgs),
-                }
-            });
-            eprintln!(
-                "scaling: N {n}, {order} order, {threads} thread(s): detect {:.3e} s, jacobi sweep {:.3e} s, pgs sweep {:.3e} s",
-                row.detect_s, row.jacobi_s, row.pgs_s
-            );
-            rows.push(row);
+                    jacobi_s: jacobi[k],
+                    pgs_s: pgs[k],
+                };
+                eprintln!(
+                    "scaling: N {n}, {order} order, {} thread(s): detect {:.3e} s, jacobi sweep {:.3e} s, pgs sweep {:.3e} s",
+                    row.threads, row.detect_s, row.jacobi_s, row.pgs_s
+                );
+                rows.push(row);
+            }
         }
     }
     let mut csv = String::from(
