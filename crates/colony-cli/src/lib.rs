@@ -136,8 +136,9 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Scaling benchmarks: memory per grain, detection and sweeps against N on 1 and 2 threads,
-    /// the solvers on a dense random packing, a colony's growth (docs/performance.md).
+    /// Scaling benchmarks: memory per grain, detection and sweeps against N on 1 and 2 threads
+    /// (beside what the machine gives any loop on 2), the solvers on a dense random packing, a
+    /// colony's growth (docs/performance.md).
     Bench {
         /// Grain counts of the scaling part (comma-separated; 0: skip).
         #[arg(
