@@ -457,8 +457,8 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
     let pools = [pool(1)?, pool(2)?];
     // What the machine gives any loop on 2 threads, beside which the sweeps' speed-ups are
     // read: the triad over 8 values a grain of the largest N (at 10⁶ grains 192 MB a pass,
-    // about what one Jacobi sweep streams there, six times this machine's L3), and as many
-    // multiply–adds.
+    // about what one Jacobi sweep streams there, six times this machine's L3), and 128
+    // multiply–adds a grain of it.
     let largest = sizes.iter().max().copied().unwrap_or(0).max(512);
     let mut csv = String::from("loop,threads,work,seconds,giga_per_s,speedup\n");
     for (name, (times, work)) in [
