@@ -2,7 +2,8 @@
 //! `convergence.csv`, `fig1.csv`, `fig3.csv` and `fig4.csv` byte for byte (the PNGs are drawn
 //! from the same runs), and
 //! `fig4.csv` says what `docs/paper_figures.md` says of it. The guide's picture of the small
-//! colony is redrawn byte for byte by the two commands beside it.
+//! colony is redrawn byte for byte by the two commands beside it, and the README's picture of
+//! the default colony by its first command.
 
 mod common;
 
@@ -77,6 +78,40 @@ fn the_guides_small_colony_picture_is_what_its_commands_draw() {
          scenarios/colony_small_2d.json --force` and `cargo run --release -- render \
          out/colony_small_2d --out docs/figures/colony_small_2d.png` ({} bytes drawn, {} \
          committed)",
+        produced.len(),
+        committed.len()
+    );
+}
+
+/// The README shows `docs/figures/yeast_colony_2d.png` as `colony.png` of its first command,
+/// `cargo run --release -- run scenarios/yeast_colony_2d.json --force`, run from the repository
+/// root (the scene writes to `out/yeast_colony_2d`, and the picture's title is that path). The
+/// same run in a scratch directory, here a debug build (about two minutes), must draw it byte
+/// for byte: the README's picture is then what its command makes, and a debug build grows the
+/// same 8192-grain colony as the release build that drew it.
+#[test]
+fn the_readmes_colony_picture_is_what_its_command_draws() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo("scenarios/yeast_colony_2d.json");
+    let args = [
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        "out/yeast_colony_2d",
+    ];
+    let out = colony(dir.path(), &args, None);
+    assert!(
+        out.status.success(),
+        "colony run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let produced = std::fs::read(dir.path().join("out/yeast_colony_2d/colony.png")).unwrap();
+    let committed = std::fs::read(repo("docs/figures/yeast_colony_2d.png")).unwrap();
+    assert!(
+        produced == committed,
+        "docs/figures/yeast_colony_2d.png is stale: rerun `cargo run --release -- run \
+         scenarios/yeast_colony_2d.json --force` and copy out/yeast_colony_2d/colony.png there \
+         ({} bytes drawn, {} committed)",
         produced.len(),
         committed.len()
     );
