@@ -47,39 +47,19 @@ fn the_figures_tables_in_docs_are_reproduced_and_say_what_the_docs_say() {
 /// a change that moves the colony's grains makes the committed picture stale, and this says so.
 #[test]
 fn the_guides_small_colony_picture_is_what_its_commands_draw() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = repo("scenarios/colony_small_2d.json");
-    let run = [
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        "out/colony_small_2d",
-    ];
     let render = [
         "render",
         "out/colony_small_2d",
         "--out",
         "colony_small_2d.png",
     ];
-    for args in [run, render] {
-        let out = colony(dir.path(), &args, None);
-        assert!(
-            out.status.success(),
-            "colony {} failed: {}",
-            args[0],
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let produced = std::fs::read(dir.path().join("colony_small_2d.png")).unwrap();
-    let committed = std::fs::read(repo("docs/figures/colony_small_2d.png")).unwrap();
-    assert!(
-        produced == committed,
-        "docs/figures/colony_small_2d.png is stale: rerun `cargo run --release -- run \
-         scenarios/colony_small_2d.json --force` and `cargo run --release -- render \
-         out/colony_small_2d --out docs/figures/colony_small_2d.png` ({} bytes drawn, {} \
-         committed)",
-        produced.len(),
-        committed.len()
+    assert_run_redraws(
+        "colony_small_2d",
+        &[&render],
+        "colony_small_2d.png",
+        "docs/figures/colony_small_2d.png",
+        "`cargo run --release -- run scenarios/colony_small_2d.json --force` and `cargo run \
+         --release -- render out/colony_small_2d --out docs/figures/colony_small_2d.png`",
     );
 }
 
@@ -91,29 +71,47 @@ fn the_guides_small_colony_picture_is_what_its_commands_draw() {
 /// same 8192-grain colony as the release build that drew it.
 #[test]
 fn the_readmes_colony_picture_is_what_its_command_draws() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = repo("scenarios/yeast_colony_2d.json");
-    let args = [
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        "out/yeast_colony_2d",
-    ];
-    let out = colony(dir.path(), &args, None);
-    assert!(
-        out.status.success(),
-        "colony run failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+    assert_run_redraws(
+        "yeast_colony_2d",
+        &[],
+        "out/yeast_colony_2d/colony.png",
+        "docs/figures/yeast_colony_2d.png",
+        "`cargo run --release -- run scenarios/yeast_colony_2d.json --force` and copy \
+         out/yeast_colony_2d/colony.png there",
     );
-    let produced = std::fs::read(dir.path().join("out/yeast_colony_2d/colony.png")).unwrap();
-    let committed = std::fs::read(repo("docs/figures/yeast_colony_2d.png")).unwrap();
+}
+
+/// In one scratch directory, runs `scenarios/SCENE.json` into `out/SCENE` (the scene's own output
+/// directory, relative as from the repository root) and then each of `then`, each required to
+/// succeed; then requires the picture they left at `produced` (relative to that directory) to
+/// be the committed `committed` byte for byte. `remake` says in the failure how to redraw it.
+fn assert_run_redraws(
+    scene: &str,
+    then: &[&[&str]],
+    produced: &str,
+    committed: &str,
+    remake: &str,
+) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = repo(&format!("scenarios/{scene}.json"));
+    let out_dir = format!("out/{scene}");
+    let run = ["run", file.to_str().unwrap(), "--out", &out_dir];
+    for args in std::iter::once(&run[..]).chain(then.iter().copied()) {
+        let out = colony(dir.path(), args, None);
+        assert!(
+            out.status.success(),
+            "colony {} failed: {}",
+            args[0],
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let drawn = std::fs::read(dir.path().join(produced)).unwrap();
+    let kept = std::fs::read(repo(committed)).unwrap();
     assert!(
-        produced == committed,
-        "docs/figures/yeast_colony_2d.png is stale: rerun `cargo run --release -- run \
-         scenarios/yeast_colony_2d.json --force` and copy out/yeast_colony_2d/colony.png there \
-         ({} bytes drawn, {} committed)",
-        produced.len(),
-        committed.len()
+        drawn == kept,
+        "{committed} is stale: rerun {remake} ({} bytes drawn, {} committed)",
+        drawn.len(),
+        kept.len()
     );
 }
 
