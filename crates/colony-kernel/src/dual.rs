@@ -124,16 +124,6 @@ impl<'a, V: Vector> Linearised<'a, V> {
         self.lin[p].1
     }
 
-    /// Grain `k`'s incidence entries (packed as in [`Incidence::entries`]) with its signed
-    /// shares.
-    fn entries(&self, k: usize) -> impl Iterator<Item = (u32, f64)> + '_ {
-        let range = self.inc.offsets[k] as usize..self.inc.offsets[k + 1] as usize;
-        self.inc.entries[range.clone()]
-            .iter()
-            .copied()
-            .zip(self.shares[range].iter().copied())
-    }
-
     /// The grains' moves for pair separations `delta`.
     pub(crate) fn moves(&self, delta: &[f64]) -> Vec<V> {
         (0..self.grains)
@@ -141,8 +131,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for (e, share) in self.entries(k) {
-                    let p = (e >> 1) as usize;
+                for (p, share) in self.inc.of_with(k, &self.shares) {
                     s += self.lin[p].0 * (delta[p] * share);
                 }
                 s
@@ -174,8 +163,7 @@ impl<'a, V: Vector> Linearised<'a, V> {
             .with_min_len(MIN_PARALLEL_LEN)
             .map(|k| {
                 let mut s = V::ZERO;
-                for (e, share) in self.entries(k) {
-                    let p = (e >> 1) as usize;
+                for (p, share) in self.inc.of_with(k, &self.shares) {
                     s += self.lin[p].0 * ((y[p] - applied[p]) * share);
                 }
                 s

@@ -133,6 +133,20 @@ impl Incidence {
             .map(|&e| (e >> 1, e & 1 == 1))
     }
 
+    /// Grain `k`'s pair indices, each with its value in `per_entry` (one value per entry of
+    /// the table, in the table's order: a signed share, say), in incidence order.
+    pub(crate) fn of_with<'a, T: Copy>(
+        &'a self,
+        k: usize,
+        per_entry: &'a [T],
+    ) -> impl Iterator<Item = (usize, T)> + 'a {
+        let range = self.offsets[k] as usize..self.offsets[k + 1] as usize;
+        self.entries[range.clone()]
+            .iter()
+            .zip(&per_entry[range])
+            .map(|(&e, &v)| ((e >> 1) as usize, v))
+    }
+
     /// Number of grains the table covers.
     #[must_use]
     pub fn grains(&self) -> usize {

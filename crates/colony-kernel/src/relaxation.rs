@@ -264,13 +264,9 @@ impl<V: Vector> PairMoves<V> {
     /// # Panics
     /// If the shares were not set for `incidence` ([`PairMoves::set_shares`]).
     pub(crate) fn gathered(&self, incidence: &Incidence, k: usize) -> V {
-        let entries = incidence.offsets[k] as usize..incidence.offsets[k + 1] as usize;
         let mut dx = V::ZERO;
-        for (&e, &share) in incidence.entries[entries.clone()]
-            .iter()
-            .zip(&self.shares[entries])
-        {
-            dx += self.separations[(e >> 1) as usize] * share;
+        for (p, share) in incidence.of_with(k, &self.shares) {
+            dx += self.separations[p] * share;
         }
         dx
     }
