@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use colony_ecs::{GrainState, Simulation, StepFailure};
+use colony_kernel::cancel::Cancel;
 use colony_kernel::{DVec2, DVec3, Vector};
 use colony_scenario::{Num, Scenario};
 use serde::Serialize;
@@ -180,6 +181,7 @@ pub fn run<V: Vector>(
     pictures: bool,
 ) -> Result<RunResult<V>, CliError> {
     let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.to_string()))?;
+    sim.set_cancel(interrupt_token());
     std::fs::create_dir_all(dir).map_err(|e| CliError::Io(format!("{}: {e}", dir.display())))?;
     let initial = sim.drain_series();
     let mut series = SeriesWriter::create::<V>(&dir.join("series.csv"), sim.tracked_grains())?;
@@ -231,8 +233,9 @@ fn resume<V: Vector>(
     source: &Path,
     dir: &Path,
 ) -> Result<RunResult<V>, CliError> {
-    let sim = Simulation::<V>::resume(cp)
+    let mut sim = Simulation::<V>::resume(cp)
         .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
+    sim.set_cancel(interrupt_token());
     std::fs::create_dir_all(dir).map_err(|e| CliError::Io(format!("{}: {e}", dir.display())))?;
     // The rows written before the checkpoint, from the finished or the interrupted file.
     let earlier = [
@@ -257,12 +260,29 @@ fn resume<V: Vector>(
     drive(sim, &cp.scenario, dir, true, series, vtk)
 }
 
-/// Set by SIGINT or SIGTERM: the run loop writes a checkpoint and stops.
+/// Set by SIGINT or SIGTERM: the relaxation in progress stops within an iteration, and the run
+/// loop writes a checkpoint of the step's start and stops.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
-/// Installs the SIGINT/SIGTERM handler (once per process; later calls do nothing).
+/// The token the long loops poll: raised by the first SIGINT or SIGTERM.
+#[must_use]
+pub fn interrupt_token() -> Cancel {
+    Cancel::on(&INTERRUPTED)
+}
+
+/// Exit code of a second interrupt, which ends the process at once (128 + SIGINT, as a shell
+/// reports it).
+pub const EXIT_SECOND_INTERRUPT: i32 = 130;
+
+/// Installs the SIGINT/SIGTERM handler (once per process; later calls do nothing). The first
+/// signal raises [`interrupt_token`]; a second, while the first is being answered, exits at
+/// once with [`EXIT_SECOND_INTERRUPT`] and writes nothing more.
 pub fn install_interrupt_handler() {
-    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            std::process::exit(EXIT_SECOND_INTERRUPT);
+        }
+    });
 }
 
 /// Steps `sim` to its end (or a failure, or an interrupt), streaming the series, writing
@@ -299,9 +319,17 @@ fn drive<V: Vector>(
             interrupted = true;
             break;
         }
-        if let Err(f) = sim.step() {
-            failure = Some(f);
-            break;
+        match sim.step() {
+            Ok(()) => {}
+            // Abandoned mid-step: the simulation is back at the step's start.
+            Err(f) if f.is_interrupted() => {
+                interrupted = true;
+                break;
+            }
+            Err(f) => {
+                failure = Some(f);
+                break;
+            }
         }
         let rows = sim.drain_series();
         series.write(&rows)?;
@@ -356,6 +384,7 @@ fn drive<V: Vector>(
         (Some(StepFailure::NotConverged { .. }), _) => "not_converged",
         (Some(StepFailure::NonFinite { .. }), _) => "non_finite",
         (Some(StepFailure::Unstable { .. }), _) => "unstable",
+        (Some(StepFailure::Interrupted { .. }), _) => "interrupted",
     };
     let summary = Summary {
         name: scenario.name().to_string(),

@@ -542,6 +542,115 @@ mod tests {
         );
     }
 
+    /// A token of its own (tests run side by side), and its flag.
+    fn token() -> (
+        colony_kernel::cancel::Cancel,
+        &'static std::sync::atomic::AtomicBool,
+    ) {
+        let flag: &'static _ = Box::leak(Box::new(std::sync::atomic::AtomicBool::new(false)));
+        (colony_kernel::cancel::Cancel::on(flag), flag)
+    }
+
+    #[test]
+    fn a_cancelled_step_leaves_the_state_it_started_from() {
+        use colony_scenario::Solver;
+        use std::sync::atomic::Ordering;
+        let small = include_str!("../../../scenarios/colony_small_2d.json");
+        let nutrients = include_str!("../../../scenarios/yeast_colony_2d_nutrients.json");
+        // Each solver family's own memory (`pgs` and the dual methods their separations,
+        // `fire` its motion), budding steps (buds spawned, then taken back, and the grid
+        // rebuilt and re-sorted for them: steps 16, 80 and 144 of the small scene, 100 of the
+        // nutrient one), and the growth layer's pauses.
+        // The last flag: only a step that buds is cancelled. In the shipped scenes every bud
+        // is born in a step that nothing else grows in (lockstep budding), and a bud is born at
+        // radius 0, so those steps have no work to cancel; with daughters first budding an
+        // eighth of a period early, buds are born while others grow.
+        let cases = [
+            (small, Some(Solver::Pgs), vec![15u64, 79, 100, 143], false),
+            (small, Some(Solver::InteriorPoint), vec![79, 143], false),
+            (small, Some(Solver::Apgd), vec![79, 143], false),
+            (small, Some(Solver::Fire), vec![79, 143], false),
+            (small, Some(Solver::Jacobi), vec![79, 143], false),
+            (small, Some(Solver::Pgs), vec![150], true),
+            (small, Some(Solver::InteriorPoint), vec![150], true),
+            (nutrients, None, vec![99], false),
+        ];
+        for (text, solver, steps, budding) in cases {
+            let mut scenario = Scenario::from_json(text, "scene.json").unwrap();
+            // Room past the last target for a step with work and the eight steps after it.
+            let last = *steps.iter().max().unwrap();
+            scenario.time.t_end = scenario.time.dt * (last + 60) as f64;
+            if let Some(solver) = solver {
+                scenario.relaxation.as_mut().unwrap().solver = solver;
+            }
+            if budding {
+                scenario.budding.as_mut().unwrap().delay = 0.125;
+            }
+            for target in steps {
+                let mut plain = Simulation::<DVec2>::new(&scenario).unwrap();
+                let mut cancellable = Simulation::<DVec2>::new(&scenario).unwrap();
+                let (cancel, flag) = token();
+                cancellable.set_cancel(cancel);
+                for _ in 0..target {
+                    plain.step().unwrap();
+                    cancellable.step().unwrap();
+                }
+                // Raised before the step: every stage before the relaxation runs, and its
+                // solver stops at its first test, unless that test passes (the warm start
+                // solved the step): then the step completes as it would have, and the next
+                // one is tried.
+                let mut k = target;
+                let before = loop {
+                    assert!(
+                        k < target + 50,
+                        "{solver:?}: no step from {target} had work"
+                    );
+                    let before = plain.checkpoint(&scenario, k);
+                    assert_eq!(cancellable.checkpoint(&scenario, k), before);
+                    let grains = plain.grains().len();
+                    plain.step().unwrap();
+                    k += 1;
+                    if budding && plain.grains().len() == grains {
+                        cancellable.step().unwrap();
+                        continue;
+                    }
+                    flag.store(true, Ordering::Relaxed);
+                    let outcome = cancellable.step();
+                    flag.store(false, Ordering::Relaxed);
+                    match outcome {
+                        Ok(()) => {}
+                        Err(f) => {
+                            assert!(f.is_interrupted(), "{solver:?} step {k}: {f}");
+                            break before;
+                        }
+                    }
+                };
+                assert_eq!(
+                    cancellable.checkpoint(&scenario, k - 1),
+                    before,
+                    "{solver:?}: step {k} not rewound"
+                );
+                // And it goes on as if nothing had happened.
+                cancellable.step().unwrap();
+                for _ in 0..8 {
+                    plain.step().unwrap();
+                    cancellable.step().unwrap();
+                }
+                assert_eq!(
+                    cancellable.checkpoint(&scenario, 0),
+                    plain.checkpoint(&scenario, 0),
+                    "{solver:?}: after step {k}"
+                );
+                // No grain left behind outside the table.
+                let count = |sim: &mut Simulation<DVec2>| {
+                    let world = sim.world_mut();
+                    world.query::<&GrainId>().iter(world).count()
+                };
+                assert_eq!(count(&mut cancellable), count(&mut plain));
+            }
+        }
+    }
+
     #[test]
     fn an_inconsistent_record_is_refused_naming_its_field() {
         let (sim, scenario) = colony();

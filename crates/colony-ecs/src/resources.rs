@@ -140,7 +140,7 @@ impl ContactParams {
 }
 
 /// Positions and radii when the grid's candidate list was built, for the rebuild criterion.
-#[derive(Resource, Debug)]
+#[derive(Resource, Clone, Debug, PartialEq)]
 pub struct ContactBuild<V: Vector> {
     /// Positions at the build.
     pub positions: Vec<V>,
@@ -350,6 +350,9 @@ pub struct RelaxationStats {
     pub worst_pair: Option<[u64; 2]>,
     /// Whether the tolerance was reached; when false the step is not completed.
     pub converged: bool,
+    /// Whether the relaxation stopped because its cancellation token was raised (then it has
+    /// not converged, and the step is abandoned rather than failed).
+    pub cancelled: bool,
 }
 
 /// The state's invariants after the last completed step.

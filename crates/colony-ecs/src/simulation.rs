@@ -5,9 +5,11 @@ use std::marker::PhantomData;
 
 use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, Pattern, bud_time};
+use colony_kernel::cancel::Cancel;
 use colony_kernel::forces::SpringDashpot;
+use colony_kernel::geometry::{ContactList, grid_pairs};
 use colony_kernel::growth::GrowthLaw;
-use colony_kernel::relaxation::{Method, RelaxParams};
+use colony_kernel::relaxation::{Method, RelaxParams, WarmStart};
 use colony_kernel::{Vector, ball_mass};
 use colony_scenario::{BudPattern, MassWeighting, Num, Scenario, Solver};
 
@@ -84,6 +86,15 @@ pub enum StepFailure {
         /// Whether sub-steps were allowed (then more than the cap would have been needed).
         substep: bool,
     },
+    /// The step was abandoned: its relaxation saw the cancellation token raised
+    /// ([`Simulation::set_cancel`]). The simulation was rewound to the state the step started
+    /// from, so a checkpoint written now continues as if the step had never begun.
+    Interrupted {
+        /// The step that was abandoned (1-based); the simulation has completed the one before.
+        step: u64,
+        /// Time at the start of that step (the time the simulation is back at).
+        time: f64,
+    },
     /// A position or velocity stopped being finite, or the colony's centre of mass or momentum
     /// overflowed while every grain's own state stayed finite.
     NonFinite {
@@ -151,6 +162,11 @@ impl fmt::Display for StepFailure {
                     write!(f, "; lower time.dt below it, or set contact_force.substep")
                 }
             }
+            Self::Interrupted { step, time } => write!(
+                f,
+                "interrupted during step {step}; the state is that of t = {time}, before it",
+                time = Num(*time)
+            ),
             Self::NonFinite {
                 step,
                 time,
@@ -180,6 +196,15 @@ impl fmt::Display for StepFailure {
 
 impl std::error::Error for StepFailure {}
 
+impl StepFailure {
+    /// Whether the step was abandoned at a cancellation request rather than failed: the
+    /// simulation is then back at the state the step started from, and may be stepped again.
+    #[must_use]
+    pub fn is_interrupted(&self) -> bool {
+        matches!(self, Self::Interrupted { .. })
+    }
+}
+
 /// A scenario that does not fit this simulation.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SetupError(pub String);
@@ -197,7 +222,20 @@ pub struct Simulation<V: Vector> {
     world: World,
     schedule: Schedule,
     plan: Plan,
+    /// Polled by the relaxation ([`Simulation::set_cancel`]).
+    cancel: Cancel,
+    /// What a cancelled step restores besides [`StepSnapshot`]: kept only with a token set.
+    start: Option<StepStart>,
     _dimension: PhantomData<V>,
+}
+
+/// The state outside the grain columns that a step changes before its relaxation ends.
+struct StepStart {
+    clock: Clock,
+    next_id: u64,
+    grains: usize,
+    relaxation: RelaxationStats,
+    warm_start: WarmStart,
 }
 
 impl<V: Vector> Simulation<V> {
@@ -249,6 +287,8 @@ impl<V: Vector> Simulation<V> {
                 warm_start: 1.0,
                 // Set per call from the candidate list's skin (`relax_overlaps`).
                 travel: f64::INFINITY,
+                // A caller that can be interrupted sets its token (`Simulation::set_cancel`).
+                cancel: Cancel::NEVER,
             }));
         }
         if let Some(c) = &scenario.contact_force {
@@ -403,6 +443,8 @@ impl<V: Vector> Simulation<V> {
             world,
             schedule,
             plan,
+            cancel: Cancel::NEVER,
+            start: None,
             _dimension: PhantomData,
         })
     }
@@ -437,13 +479,35 @@ impl<V: Vector> Simulation<V> {
         self.world.resource::<TimeParams>().steps
     }
 
+    /// Lets the relaxation be cancelled: once `cancel` is raised, a step in progress stops
+    /// within one iteration of its solver and [`step`](Self::step) returns
+    /// [`StepFailure::Interrupted`] with the simulation rewound to the step's start. With a
+    /// token set, each step also keeps the relaxer's warm start as it began (a copy of one
+    /// number a pair).
+    pub fn set_cancel(&mut self, cancel: Cancel) {
+        self.cancel = cancel;
+        if let Some(mut p) = self.world.get_resource_mut::<RelaxationParams>() {
+            p.0.cancel = cancel;
+        }
+    }
+
     /// Runs one step.
     ///
     /// # Errors
     /// A [`StepFailure`] if the relaxation did not converge or the state became non-finite;
-    /// the simulation must not be stepped again after that.
+    /// the simulation must not be stepped again after that. [`StepFailure::Interrupted`] if
+    /// the step was cancelled: the simulation is then as it was before the call.
     pub fn step(&mut self) -> Result<(), StepFailure> {
         let before = *self.world.resource::<StepStats<V>>();
+        if self.cancel != Cancel::NEVER {
+            self.start = Some(StepStart {
+                clock: self.clock(),
+                next_id: self.world.resource::<NextGrainId>().0,
+                grains: self.world.resource::<GrainTable>().entities.len(),
+                relaxation: *self.world.resource::<RelaxationStats>(),
+                warm_start: self.world.resource::<KernelBuffers<V>>().relaxer.memory(),
+            });
+        }
         let failure = self.run_step();
         if failure.is_err() {
             // The invariants reported after a failure are those of the last good state.
@@ -453,10 +517,71 @@ impl<V: Vector> Simulation<V> {
         failure
     }
 
+    /// Puts the world back as it was before the step that [`StepStart`] and [`StepSnapshot`]
+    /// recorded: the grains' columns, the buds the step spawned, the clock, the next id, the
+    /// grid's build state and kernel order, and the relaxer's warm start.
+    fn rewind(&mut self, start: StepStart) {
+        let velocities = self.plan.velocities();
+        let world = &mut self.world;
+        let snapshot = std::mem::take(&mut *world.resource_mut::<StepSnapshot<V>>());
+        let born = world
+            .resource_mut::<GrainTable>()
+            .entities
+            .split_off(start.grains);
+        for e in born {
+            world.despawn(e);
+        }
+        let table = world.resource::<GrainTable>().entities.clone();
+        for (k, &e) in table.iter().enumerate() {
+            let mut grain = world.entity_mut(e);
+            grain.insert(Position(snapshot.positions[k]));
+            if velocities {
+                grain.insert(Velocity(snapshot.velocities[k]));
+            }
+            let [r, m, w] = snapshot.sizes[k];
+            grain.insert((Radius(r), Mass(m), RelaxationMass(w)));
+        }
+        // Each grain's first record is its state before the step: apply the records last first.
+        for &(k, b) in snapshot.budding.iter().rev() {
+            world.entity_mut(table[k]).insert(b);
+        }
+        for &(k, law) in snapshot.growth.iter().rev() {
+            world.entity_mut(table[k]).insert(Growth(law));
+        }
+        if let Some(order) = snapshot.order {
+            world.resource_mut::<KernelOrder>().0 = order;
+        }
+        if let Some(build) = snapshot.contact_build {
+            // The list the step started with, rebuilt from its build state as a resume does.
+            let skin = world.resource::<ContactParams>().skin();
+            world.resource_mut::<Contacts>().0 = ContactList::new(
+                build.positions.len(),
+                grid_pairs(&build.positions, &build.radii, skin),
+            );
+            *world.resource_mut::<ContactBuild<V>>() = build;
+        }
+        world
+            .resource_mut::<KernelBuffers<V>>()
+            .relaxer
+            .restore(start.warm_start);
+        *world.resource_mut::<Clock>() = start.clock;
+        world.resource_mut::<NextGrainId>().0 = start.next_id;
+        *world.resource_mut::<RelaxationStats>() = start.relaxation;
+    }
+
     fn run_step(&mut self) -> Result<(), StepFailure> {
         self.schedule.run(&mut self.world);
         let clock = self.clock();
         let relax = *self.world.resource::<RelaxationStats>();
+        if relax.cancelled
+            && let Some(start) = self.start.take()
+        {
+            self.rewind(start);
+            return Err(StepFailure::Interrupted {
+                step: clock.step,
+                time: clock.previous,
+            });
+        }
         if !relax.converged {
             let tolerance = self.world.resource::<RelaxationParams>().0.tolerance;
             return Err(StepFailure::NotConverged {

@@ -15,17 +15,25 @@ use crate::components::*;
 use crate::resources::*;
 
 /// Snapshot of the state at the start of the step: what `last_good.json` is made of when the
-/// step fails.
+/// step fails, and what [`Simulation::step`](crate::Simulation::step) restores when the step is
+/// cancelled. Grain columns are copied every step; the candidate list's build state and the
+/// kernel order only when the step replaces them.
 #[derive(Resource, Debug)]
 pub struct StepSnapshot<V: Vector> {
     /// Positions at the start of the step, in table order.
     pub positions: Vec<V>,
     /// Velocities at the start of the step, in table order.
     pub velocities: Vec<V>,
+    /// `(radius, mass, relaxation mass)` at the start of the step, in table order.
+    pub sizes: Vec<[f64; 3]>,
     /// Budding records this step changed, as they were (table index, record).
     pub budding: Vec<(usize, Budding<V>)>,
     /// Growth laws this step changed, as they were (table index, law).
     pub growth: Vec<(usize, GrowthLaw)>,
+    /// The grid's build state before the step's first rebuild, if it rebuilt.
+    pub contact_build: Option<ContactBuild<V>>,
+    /// The kernel order before the step's first re-sort, if it re-sorted.
+    pub order: Option<Vec<u32>>,
 }
 
 impl<V: Vector> Default for StepSnapshot<V> {
@@ -33,8 +41,11 @@ impl<V: Vector> Default for StepSnapshot<V> {
         Self {
             positions: Vec::new(),
             velocities: Vec::new(),
+            sizes: Vec::new(),
             budding: Vec::new(),
             growth: Vec::new(),
+            contact_build: None,
+            order: None,
         }
     }
 }
@@ -45,7 +56,13 @@ pub fn advance_clock<V: Vector>(
     mut clock: ResMut<Clock>,
     table: Res<GrainTable>,
     mut snapshot: ResMut<StepSnapshot<V>>,
-    grains: Query<(&Position<V>, Option<&Velocity<V>>)>,
+    grains: Query<(
+        &Position<V>,
+        Option<&Velocity<V>>,
+        &Radius,
+        &Mass,
+        &RelaxationMass,
+    )>,
 ) {
     clock.previous = clock.time;
     clock.step += 1;
@@ -53,15 +70,19 @@ pub fn advance_clock<V: Vector>(
     let snapshot = &mut *snapshot;
     snapshot.positions.clear();
     snapshot.velocities.clear();
+    snapshot.sizes.clear();
     snapshot.budding.clear();
     snapshot.growth.clear();
+    snapshot.contact_build = None;
+    snapshot.order = None;
     for &e in &table.entities {
-        let (x, v) = grains.get(e).expect("table entities are grains");
+        let (x, v, r, m, w) = grains.get(e).expect("table entities are grains");
         snapshot.positions.push(x.0);
         // Grains carry a velocity only in scenes that integrate one.
         if let Some(v) = v {
             snapshot.velocities.push(v.0);
         }
+        snapshot.sizes.push([r.0, m.0, w.0]);
     }
 }
 
@@ -208,6 +229,10 @@ pub fn grow_grains<V: Vector>(
 /// within the skin, rebuilt when [`ContactBuild::stale`] says a contact might be missing. A grid
 /// rebuild here also re-sorts the [`KernelOrder`] along a Z-order curve (cells of one largest
 /// diameter) and carries the relaxer's warm start over to the new indices.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system names each resource it touches"
+)]
 pub fn detect_contacts<V: Vector>(
     params: Res<ContactParams>,
     table: Res<GrainTable>,
@@ -215,6 +240,7 @@ pub fn detect_contacts<V: Vector>(
     mut build: ResMut<ContactBuild<V>>,
     mut order: ResMut<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
+    mut snapshot: ResMut<StepSnapshot<V>>,
     grains: Query<(&Position<V>, &Radius)>,
 ) {
     let n = table.entities.len();
@@ -274,16 +300,26 @@ pub fn detect_contacts<V: Vector>(
     if !old.is_empty() {
         new_index = old.iter().map(|&t| new_index[t as usize]).collect();
     }
+    snapshot.order.get_or_insert(old);
     b.relaxer.renumber(&new_index);
-    rebuild(&params, &mut contacts, &mut build, &b.positions, &b.radii);
+    rebuild(
+        &params,
+        &mut contacts,
+        &mut build,
+        &mut snapshot,
+        &b.positions,
+        &b.radii,
+    );
 }
 
 /// Rebuilds the grid's candidate list if it may miss a contact, or if `forced` (a `Fire`
-/// relaxation stopped at the list's allowance); returns whether it did.
+/// relaxation stopped at the list's allowance); returns whether it did. The step's first
+/// rebuild keeps the build state it replaces in `snapshot`.
 pub fn rebuild_if_stale<V: Vector>(
     params: &ContactParams,
     contacts: &mut Contacts,
     build: &mut ContactBuild<V>,
+    snapshot: &mut StepSnapshot<V>,
     positions: &[V],
     radii: &[f64],
     forced: bool,
@@ -294,20 +330,28 @@ pub fn rebuild_if_stale<V: Vector>(
     {
         return false;
     }
-    rebuild(params, contacts, build, positions, radii);
+    rebuild(params, contacts, build, snapshot, positions, radii);
     true
 }
 
 /// The grid's candidate list for these positions and radii, and the build state it is checked
-/// against.
+/// against; the step's first rebuild moves the state it replaces into `snapshot`.
 fn rebuild<V: Vector>(
     params: &ContactParams,
     contacts: &mut Contacts,
     build: &mut ContactBuild<V>,
+    snapshot: &mut StepSnapshot<V>,
     positions: &[V],
     radii: &[f64],
 ) {
     contacts.0 = ContactList::new(positions.len(), grid_pairs(positions, radii, params.skin()));
+    if snapshot.contact_build.is_none() {
+        snapshot.contact_build = Some(ContactBuild {
+            positions: std::mem::take(&mut build.positions),
+            radii: std::mem::take(&mut build.radii),
+            rebuilds: build.rebuilds,
+        });
+    }
     build.positions.clear();
     build.positions.extend_from_slice(positions);
     build.radii.clear();
@@ -317,7 +361,8 @@ fn rebuild<V: Vector>(
 
 /// The implicit step: relaxes every overlap to tolerance. Positions and induced velocities are
 /// written back only if it converged; otherwise [`RelaxationStats::converged`] is false and the
-/// integration and logging stages do not run.
+/// integration and logging stages do not run. A relaxation stopped by its cancellation token
+/// sets [`RelaxationStats::cancelled`] too.
 #[expect(
     clippy::too_many_arguments,
     reason = "a system names each resource it touches"
@@ -329,6 +374,7 @@ pub fn relax_overlaps<V: Vector>(
     table: Res<GrainTable>,
     mut contacts: ResMut<Contacts>,
     mut build: ResMut<ContactBuild<V>>,
+    mut snapshot: ResMut<StepSnapshot<V>>,
     order: Res<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut stats: ResMut<RelaxationStats>,
@@ -379,10 +425,12 @@ pub fn relax_overlaps<V: Vector>(
     // reached the list's allowance): rebuild and go on relaxing (the sweep cap counts over the
     // whole step).
     while contact_params.grid
+        && !params.0.cancel.requested()
         && rebuild_if_stale(
             &contact_params,
             &mut contacts,
             &mut build,
+            &mut snapshot,
             &b.positions,
             &b.radii,
             report.outran,
@@ -409,7 +457,8 @@ pub fn relax_overlaps<V: Vector>(
             break;
         }
     }
-    if let (Some(mut audit), Some(mut x)) = (audit, start) {
+    let cancelled = !report.converged && params.0.cancel.requested();
+    if let (Some(mut audit), Some(mut x), false) = (audit, start, cancelled) {
         let clock = std::time::Instant::now();
         let mut d = vec![V::ZERO; x.len()];
         let reference = RelaxParams {
@@ -430,6 +479,7 @@ pub fn relax_overlaps<V: Vector>(
     stats.total_iterations += u64::from(report.iterations);
     stats.max_overlap = report.max_overlap;
     stats.converged = report.converged;
+    stats.cancelled = cancelled;
     stats.worst_pair = report.worst_pair.map(|[i, j]| {
         let id = |k: u32| {
             ids.get(order.entity(&table, k as usize))

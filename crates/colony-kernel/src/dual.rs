@@ -31,6 +31,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::cancel::Budget;
 use crate::geometry::{ContactList, Incidence, Pair, normal_and_distance};
 use crate::math::Vector;
 use crate::relaxation::signed_shares;
@@ -255,7 +256,7 @@ pub(crate) fn solve_apgd<V: Vector>(
     applied: &[f64],
     mu: &mut Vec<f64>,
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
 ) -> LinearSolve {
     let np = lin.len();
     let t = 1.0 / lin.largest_eigenvalue();
@@ -291,7 +292,7 @@ pub(crate) fn solve_apgd<V: Vector>(
         // The extrapolated `y` can hold a negative separation (a pull) where a pair's
         // separation has just fallen to zero; it is an answer only without one.
         let converged = worst <= tolerance && held <= tolerance && pull <= 0.0;
-        if converged || iterations >= budget {
+        if converged || budget.spent(iterations) {
             mu.clone_from(&y);
             return LinearSolve {
                 iterations,
@@ -583,7 +584,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
     applied: &[f64],
     mu: &mut Vec<f64>,
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
 ) -> LinearSolve {
     let np = lin.len();
     // w_p = 1/m_i + 1/m_j: μ = w λ, and the diagonal of K.
@@ -652,7 +653,7 @@ pub(crate) fn solve_mprgp<V: Vector>(
         let mu_now: Vec<f64> = l.iter().zip(&w).map(|(l, w)| l * w).collect();
         let (worst, held) = test(&mu_now, &g);
         let converged = worst <= tolerance && held <= tolerance;
-        if converged || iterations >= budget {
+        if converged || budget.spent(iterations) {
             *mu = mu_now;
             return LinearSolve {
                 iterations,
@@ -795,7 +796,7 @@ pub(crate) mod tests {
             let lin = Linearised::new(&x, &r, &m, &contacts);
             for start in [0.5, 1.0, 2.0, 4.0] {
                 let mut mu = vec![start];
-                let solve = solve_apgd(&lin, &[0.0], &mut mu, 1e-2, 1000);
+                let solve = solve_apgd(&lin, &[0.0], &mut mu, 1e-2, Budget::of(1000));
                 assert!(solve.converged);
                 if mu[0] < 0.0 {
                     pulls_seen += 1;
@@ -857,9 +858,9 @@ pub(crate) mod tests {
     fn iterations(lin: &Linearised<'_, DVec2>, m: &[f64], tolerance: f64, mprgp: bool) -> u32 {
         let (applied, mut mu) = (vec![0.0; lin.len()], vec![0.0; lin.len()]);
         let solve = if mprgp {
-            solve_mprgp(lin, m, &applied, &mut mu, tolerance, 1_000_000)
+            solve_mprgp(lin, m, &applied, &mut mu, tolerance, Budget::of(1_000_000))
         } else {
-            solve_apgd(lin, &applied, &mut mu, tolerance, 1_000_000)
+            solve_apgd(lin, &applied, &mut mu, tolerance, Budget::of(1_000_000))
         };
         assert!(solve.converged, "mprgp {mprgp}: {solve:?}");
         solve.iterations
@@ -926,9 +927,9 @@ pub(crate) mod tests {
                     let mut mu = applied.clone();
                     let (solve, made) = passes_made(|| {
                         if mprgp {
-                            solve_mprgp(&lin, m, &applied, &mut mu, 1e-5, 1_000_000)
+                            solve_mprgp(&lin, m, &applied, &mut mu, 1e-5, Budget::of(1_000_000))
                         } else {
-                            solve_apgd(&lin, &applied, &mut mu, 1e-5, 1_000_000)
+                            solve_apgd(&lin, &applied, &mut mu, 1e-5, Budget::of(1_000_000))
                         }
                     });
                     assert!(solve.converged && solve.iterations > 10, "{solve:?}");
@@ -960,9 +961,9 @@ pub(crate) mod tests {
         let run = |lin: &Linearised<'_, DVec2>, applied: &[f64], start: &[f64], mprgp: bool| {
             let mut mu = start.to_vec();
             let report = if mprgp {
-                solve_mprgp(lin, &m, applied, &mut mu, tolerance, 100_000)
+                solve_mprgp(lin, &m, applied, &mut mu, tolerance, Budget::of(100_000))
             } else {
-                solve_apgd(lin, applied, &mut mu, tolerance, 100_000)
+                solve_apgd(lin, applied, &mut mu, tolerance, Budget::of(100_000))
             };
             assert!(report.converged, "mprgp {mprgp}: {report:?}");
             mu

@@ -139,7 +139,7 @@ pub(crate) fn relax<V: Vector>(
         // Pair terms (the full projections), and the largest overlap.
         let (worst, index) = pushes.update(positions, radii, pairs, 1.0);
         let converged = worst <= params.tolerance;
-        if converged || iterations >= params.max_iterations {
+        if converged || params.budget().spent(iterations) {
             return RelaxReport {
                 iterations,
                 max_overlap: worst,

@@ -81,6 +81,7 @@ use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
+use crate::cancel::Budget;
 use crate::dual::{LinearSolve, Linearised, test};
 use crate::geometry::{Pair, adopt_if_same};
 use crate::math::Vector;
@@ -475,7 +476,7 @@ pub(crate) fn solve<V: Vector>(
     applied: &[f64],
     mu: &mut [f64],
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
     cache: &mut Option<Cache>,
 ) -> LinearSolve {
     let pairs = lin.shared_pairs();
@@ -491,7 +492,7 @@ pub(crate) fn solve<V: Vector>(
     };
     let problem = Problem::new(lin, masses, applied);
     let mut counts = Counts::default();
-    match warm_start(&problem, applied, tolerance, &mut counts, mu) {
+    match warm_start(&problem, applied, tolerance, budget, &mut counts, mu) {
         Warm::Solved(held) => return counts.report(true, held),
         Warm::From(guess) => {
             let solve = interior_point(
@@ -539,6 +540,7 @@ fn warm_start<V: Vector>(
     problem: &Problem<'_, '_, V>,
     applied: &[f64],
     tolerance: f64,
+    budget: Budget,
     counts: &mut Counts,
     mu: &mut [f64],
 ) -> Warm {
@@ -547,7 +549,7 @@ fn warm_start<V: Vector>(
         return Warm::Off;
     }
     let mut guess = applied.to_vec();
-    let run = crate::dual::solve_apgd(problem.lin, applied, &mut guess, tolerance, k);
+    let run = crate::dual::solve_apgd(problem.lin, applied, &mut guess, tolerance, budget.with(k));
     counts.passes += run.products;
     // `apgd` reports its extrapolated point, which may hold small negative separations.
     for g in &mut guess {
@@ -685,7 +687,7 @@ fn interior_point<V: Vector>(
     guess: Option<&[f64]>,
     mu: &mut [f64],
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
     counts: &mut Counts,
 ) -> LinearSolve {
     let lin = problem.lin;
@@ -756,7 +758,7 @@ fn interior_point<V: Vector>(
             return counts.report(true, held.max(0.0));
         }
         // Below this the barrier no longer moves the iterate, only round-off does.
-        if counts.factorisations >= budget
+        if budget.spent(counts.factorisations)
             || !mean.is_finite()
             || mean < 1e-4 * tolerance * tolerance
         {
@@ -769,7 +771,7 @@ fn interior_point<V: Vector>(
                 return done;
             }
             crossed = Some(holding.clone());
-            if counts.factorisations >= budget {
+            if budget.spent(counts.factorisations) {
                 break;
             }
         }
@@ -828,7 +830,7 @@ fn try_crossover<V: Vector>(
     holding: &[bool],
     lambda: &[f64],
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
     counts: &mut Counts,
     mu: &mut [f64],
 ) -> Option<LinearSolve> {
@@ -863,7 +865,7 @@ fn crossover<V: Vector>(
     active: &[bool],
     lambda: &[f64],
     tolerance: f64,
-    budget: u32,
+    budget: Budget,
     counts: &mut Counts,
 ) -> Option<Vec<f64>> {
     let lin = problem.lin;
@@ -890,7 +892,7 @@ fn crossover<V: Vector>(
                 }
             })
             .collect();
-        if counts.factorisations >= budget {
+        if budget.spent(counts.factorisations) {
             return None;
         }
         let factor = problem.factorise(cache, &kappa)?;
@@ -1010,7 +1012,7 @@ pub(crate) mod tests {
             &[0.0; 190],
             &mut [0.0; 190],
             tolerance,
-            1000,
+            Budget::of(1000),
             &mut None,
         );
         TEST_STEP_CAP.with(|c| c.set(MAX_INTERIOR_STEPS));
@@ -1097,7 +1099,7 @@ pub(crate) mod tests {
                 &vec![0.0; np],
                 &mut mu,
                 tolerance,
-                1000,
+                Budget::of(1000),
                 &mut None,
             );
             TEST_WARM_SHIFT.with(|c| c.set(WARM_SHIFT));
@@ -1108,9 +1110,14 @@ pub(crate) mod tests {
         let problem = Problem::new(&lin, &m, &vec![0.0; np]);
         let mut counts = Counts::default();
         let mut mu = vec![0.0; np];
-        let Warm::From(guess) =
-            warm_start(&problem, &vec![0.0; np], tolerance, &mut counts, &mut mu)
-        else {
+        let Warm::From(guess) = warm_start(
+            &problem,
+            &vec![0.0; np],
+            tolerance,
+            Budget::of(1000),
+            &mut counts,
+            &mut mu,
+        ) else {
             panic!("apgd should not finish this patch in its warm-start iterations");
         };
         let cache = Cache::new(64, 2, lin.shared_pairs()).unwrap();
@@ -1121,7 +1128,7 @@ pub(crate) mod tests {
             Some(&guess),
             &mut mu,
             tolerance,
-            1000,
+            Budget::of(1000),
             &mut counts,
         );
         TEST_WARM_SHIFT.with(|c| c.set(WARM_SHIFT));
@@ -1324,7 +1331,15 @@ pub(crate) mod tests {
         let run = |lin: &Linearised<'_, DVec2>, applied: &[f64], warm: bool| {
             TEST_WARM.with(|c| c.set(warm));
             let mut mu = vec![0.0; np];
-            let report = solve(lin, &m, applied, &mut mu, tolerance, 1000, &mut None);
+            let report = solve(
+                lin,
+                &m,
+                applied,
+                &mut mu,
+                tolerance,
+                Budget::of(1000),
+                &mut None,
+            );
             TEST_WARM.with(|c| c.set(true));
             assert!(report.converged, "{report:?}");
             (mu, report)
@@ -1362,7 +1377,15 @@ pub(crate) mod tests {
         for scale in [0.05, 0.5, 5.0] {
             let applied: Vec<f64> = (0..np).map(|p| scale * (p % 3) as f64).collect();
             let mut mu = vec![0.0; np];
-            let report = solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None);
+            let report = solve(
+                &lin,
+                &m,
+                &applied,
+                &mut mu,
+                tolerance,
+                Budget::of(1000),
+                &mut None,
+            );
             assert!(report.converged, "{report:?}");
             let mut gap = vec![0.0; np];
             lin.gaps_at(&mu, &applied, &mut gap);
@@ -1384,7 +1407,18 @@ pub(crate) mod tests {
         let tolerance = 1e-10;
         let zeros = vec![0.0; np];
         let mut answer = vec![0.0; np];
-        assert!(solve(&lin, &m, &zeros, &mut answer, tolerance, 1000, &mut None).converged);
+        assert!(
+            solve(
+                &lin,
+                &m,
+                &zeros,
+                &mut answer,
+                tolerance,
+                Budget::of(1000),
+                &mut None
+            )
+            .converged
+        );
         let problem = Problem::new(&lin, &m, &zeros);
         assert!(problem.rho.iter().any(|&r| (r - 1.0).abs() > 0.1));
         let holding: Vec<bool> = answer.iter().map(|&a| a > 0.0).collect();
@@ -1402,7 +1436,7 @@ pub(crate) mod tests {
                 &holding,
                 &lambda,
                 tolerance,
-                1000,
+                Budget::of(1000),
                 &mut counts,
                 &mut mu,
             )
@@ -1428,12 +1462,34 @@ pub(crate) mod tests {
             |cache: &Option<Cache>| cache.as_ref().expect("a cache").permuted.row_idx().as_ptr();
         let mut mu = vec![0.0; np];
         TEST_WARM.with(|c| c.set(false));
-        assert!(solve(&lin, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        assert!(
+            solve(
+                &lin,
+                &m,
+                &zeros,
+                &mut mu,
+                1e-10,
+                Budget::of(1000),
+                &mut cache
+            )
+            .converged
+        );
         let first = pattern(&cache);
         // A rebuilt list with the same pairs.
         let again = ContactList::all_pairs(64);
         let lin_again = Linearised::new(&x, &r, &m, &again);
-        assert!(solve(&lin_again, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        assert!(
+            solve(
+                &lin_again,
+                &m,
+                &zeros,
+                &mut mu,
+                1e-10,
+                Budget::of(1000),
+                &mut cache
+            )
+            .converged
+        );
         assert_eq!(pattern(&cache), first, "the same pattern, kept");
         // The same pairs in 3-D: another pattern.
         let x3: Vec<crate::math::DVec3> = x
@@ -1441,7 +1497,18 @@ pub(crate) mod tests {
             .map(|p| crate::math::DVec3::new(p.x, p.y, 0.0))
             .collect();
         let lin3 = Linearised::new(&x3, &r, &m, &again);
-        assert!(solve(&lin3, &m, &zeros, &mut mu, 1e-10, 1000, &mut cache).converged);
+        assert!(
+            solve(
+                &lin3,
+                &m,
+                &zeros,
+                &mut mu,
+                1e-10,
+                Budget::of(1000),
+                &mut cache
+            )
+            .converged
+        );
         TEST_WARM.with(|c| c.set(true));
         assert_eq!(cache.as_ref().expect("a cache").dim, 3);
         assert_ne!(
@@ -1460,10 +1527,19 @@ pub(crate) mod tests {
         let all = ContactList::all_pairs(2);
         let lin = Linearised::new(&x, &r, &m, &all);
         let mut alone = vec![0.0];
-        let apgd = crate::dual::solve_apgd(&lin, &[0.0], &mut alone, 1e-12, WARM_ITERATIONS);
+        let apgd =
+            crate::dual::solve_apgd(&lin, &[0.0], &mut alone, 1e-12, Budget::of(WARM_ITERATIONS));
         assert!(apgd.converged && apgd.products > 1);
         let mut mu = vec![0.0];
-        let report = solve(&lin, &m, &[0.0], &mut mu, 1e-12, 1000, &mut None);
+        let report = solve(
+            &lin,
+            &m,
+            &[0.0],
+            &mut mu,
+            1e-12,
+            Budget::of(1000),
+            &mut None,
+        );
         assert!(report.converged);
         assert_eq!(report.iterations, 0);
         assert_eq!(report.products, apgd.products + 1);
@@ -1484,8 +1560,14 @@ pub(crate) mod tests {
         let problem = Problem::new(&lin, &m, &zeros);
         let mut counts = Counts::default();
         let mut mu = vec![0.0; np];
-        let Warm::From(guess) = warm_start(&problem, &zeros, tolerance, &mut counts, &mut mu)
-        else {
+        let Warm::From(guess) = warm_start(
+            &problem,
+            &zeros,
+            tolerance,
+            Budget::of(1000),
+            &mut counts,
+            &mut mu,
+        ) else {
             panic!("apgd should not finish this patch in its warm-start iterations");
         };
         let cache = Cache::new(64, 2, lin.shared_pairs()).expect("pattern");
@@ -1496,12 +1578,20 @@ pub(crate) mod tests {
             Some(&guess),
             &mut mu,
             tolerance,
-            1000,
+            Budget::of(1000),
             &mut counts,
         );
         assert!(alone.converged, "{alone:?}");
         let mut whole = vec![0.0; np];
-        let report = solve(&lin, &m, &zeros, &mut whole, tolerance, 1000, &mut None);
+        let report = solve(
+            &lin,
+            &m,
+            &zeros,
+            &mut whole,
+            tolerance,
+            Budget::of(1000),
+            &mut None,
+        );
         assert!(report.converged);
         assert_eq!(
             report.iterations, alone.iterations,
@@ -1547,7 +1637,15 @@ pub(crate) mod tests {
                     TEST_WARM.with(|c| c.set(warm));
                     let mut mu = vec![0.0; np];
                     let (report, made) = passes_made(|| {
-                        solve(&lin, &m, &applied, &mut mu, tolerance, 1000, &mut None)
+                        solve(
+                            &lin,
+                            &m,
+                            &applied,
+                            &mut mu,
+                            tolerance,
+                            Budget::of(1000),
+                            &mut None,
+                        )
                     });
                     TEST_WARM.with(|c| c.set(true));
                     assert!(

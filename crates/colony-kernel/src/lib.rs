@@ -8,6 +8,7 @@
 //! |---|---|
 //! | [`math`] | the vector types and the [`math::Vector`] trait every kernel is generic over; a ball's mass and a set of grains' centre of mass |
 //! | [`growth`] | the growth law (seed Eq. 5) and the nutrient layer that pauses it |
+//! | [`cancel`] | the cancellation token the long loops poll, and the budget that carries it |
 //! | [`geometry`] | overlap, normals, contact detection, the per-grain incidence table |
 //! | [`relaxation`] | the implicit overlap relaxation (seed Eqs. 9–12), parallel and deterministic |
 //! | [`dual`] | the least-displacement problem linearised, and its accelerated solvers |
@@ -19,6 +20,7 @@
 //! | [`reference`](mod@reference) | closed-form references |
 
 pub mod budding;
+pub mod cancel;
 pub mod dual;
 pub mod fire;
 pub mod forces;

@@ -34,6 +34,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
+use crate::cancel::{Budget, Cancel};
 use crate::dual;
 use crate::geometry::{
     ContactList, Incidence, Pair, adopt_if_same, max_overlap, normal_and_distance,
@@ -124,6 +125,9 @@ pub struct RelaxParams {
     /// `Fire` only: stop once a grain has moved this far from where the call started (what is
     /// left of the candidate list's skin criterion), reporting [`RelaxReport::outran`].
     pub travel: f64,
+    /// Polled with the sweep cap: once raised, the call returns unconverged within an
+    /// iteration (a sweep, an inner step or a factorisation), and its moves are to be discarded.
+    pub cancel: Cancel,
 }
 
 impl RelaxParams {
@@ -137,6 +141,16 @@ impl RelaxParams {
             method: Method::Jacobi,
             warm_start: 0.0,
             travel: f64::INFINITY,
+            cancel: Cancel::NEVER,
+        }
+    }
+
+    /// The sweep cap and the cancellation token, as one budget.
+    #[must_use]
+    pub fn budget(&self) -> Budget {
+        Budget {
+            iterations: self.max_iterations,
+            cancel: self.cancel,
         }
     }
 }
@@ -302,6 +316,13 @@ impl<V: Vector> SharedVectors<V> {
     }
 }
 
+/// The warm-start memory of a [`Relaxer`] at one moment ([`Relaxer::memory`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    pairs: Arc<[Pair]>,
+    mu: Vec<f64>,
+}
+
 /// Reusable buffers and the warm-start memory of the relaxation.
 #[derive(Debug, Default)]
 pub struct Relaxer<V> {
@@ -419,6 +440,26 @@ impl<V: Vector> Relaxer<V> {
         assert_eq!(pairs.len(), mu.len());
         self.mu_pairs = pairs.into();
         self.mu = mu;
+    }
+
+    /// The warm-start memory, to [`restore`](Self::restore) if the work that follows is
+    /// abandoned (the pairs are shared, the separations copied).
+    #[must_use]
+    pub fn memory(&self) -> WarmStart {
+        WarmStart {
+            pairs: Arc::clone(&self.mu_pairs),
+            mu: self.mu.clone(),
+        }
+    }
+
+    /// Puts back the warm-start memory [`memory`](Self::memory) took, and forgets the motion
+    /// and the split an abandoned call may have left: the next call is the one that would have
+    /// followed the call `memory` was taken after.
+    pub fn restore(&mut self, memory: WarmStart) {
+        self.mu_pairs = memory.pairs;
+        self.mu = memory.mu;
+        self.fire.stop();
+        self.split = None;
     }
 
     /// Renames the grains of the warm-start memory: grain `k` becomes `new_index[k]` (the grains
@@ -689,7 +730,7 @@ impl<V: Vector> Relaxer<V> {
         let mut sweeps = report.iterations;
         let mut visits = report.pair_visits;
         fine.warm_start = 0.0;
-        while !report.converged && sweeps < params.max_iterations {
+        while !report.converged && !params.budget().spent(sweeps) {
             for (level, mu) in levels.iter().zip(&mut mu) {
                 visits += crate::multilevel::relax_level(
                     level,
@@ -728,7 +769,7 @@ impl<V: Vector> Relaxer<V> {
         loop {
             let (worst, worst_index) = self.moves.update(positions, radii, pairs, params.factor);
             let worst_pair = worst_index.map(|p| pairs[p]);
-            if worst <= params.tolerance || iterations >= params.max_iterations {
+            if worst <= params.tolerance || params.budget().spent(iterations) {
                 return RelaxReport {
                     iterations,
                     max_overlap: worst,
@@ -823,7 +864,7 @@ impl<V: Vector> Relaxer<V> {
         loop {
             linearisations += 1;
             let lin = dual::Linearised::new(positions, radii, masses, contacts);
-            let budget = params.max_iterations - iterations;
+            let budget = params.budget().with(params.max_iterations - iterations);
             let solve = match method {
                 Method::Mprgp => {
                     dual::solve_mprgp(&lin, masses, &applied, &mut mu, params.tolerance, budget)
@@ -843,7 +884,7 @@ impl<V: Vector> Relaxer<V> {
             visits += solve.products * np as u64;
             if method == Method::InteriorPoint
                 && !solve.converged
-                && iterations < params.max_iterations
+                && !params.budget().spent(iterations)
             {
                 // An interior-point solve that stopped short is not applied: the same
                 // linearisation goes to `apgd`, warm-started from its answer, and so does the rest
@@ -867,7 +908,7 @@ impl<V: Vector> Relaxer<V> {
             // (an interior-point solve that its warm start finishes) and whose true overlaps
             // stay above a tolerance of zero by round-off.
             if converged
-                || iterations >= params.max_iterations
+                || params.budget().spent(iterations)
                 || linearisations >= MAX_LINEARISATIONS
             {
                 return RelaxReport {
@@ -991,7 +1032,7 @@ impl<V: Vector> Relaxer<V> {
         let report = loop {
             let (worst, worst_index, held) = measure_coloured::<V>(&x, &mu, radii, pairs, retract);
             let done = worst <= params.tolerance && held <= params.tolerance;
-            if done || iterations >= params.max_iterations {
+            if done || params.budget().spent(iterations) {
                 break RelaxReport {
                     iterations,
                     max_overlap: worst,
