@@ -388,3 +388,352 @@ fn an_inconsistent_checkpoint_is_refused_with_a_clear_error() {
         assert!(!out.join("final.json").exists(), "{message}: wrote outputs");
     }
 }
+
+/// A dense random packing of `n` discs relaxed in one step by `solver`: a step that lasts
+/// seconds in a test build, spent in the solver's iterations (or factorisations).
+fn packing_scene(tmp: &Path, n: usize, solver: &str) -> String {
+    let (x, r) = colony::cli::bench::dense_packing(n, 3);
+    let grains: Vec<Value> = x
+        .iter()
+        .zip(&r)
+        .map(|(x, r)| serde_json::json!({ "position": [x.x, x.y], "radius": r }))
+        .collect();
+    let scene = serde_json::json!({
+        "name": format!("packing-{solver}"),
+        "dimension": 2,
+        "time": { "dt": 1.0, "t_end": 1.0 },
+        "grains": grains,
+        "relaxation": { "solver": solver, "tolerance": 1e-3, "max_iterations": 10_000_000 },
+    });
+    write(tmp, &format!("packing-{solver}.json"), &scene.to_string())
+}
+
+/// Sends `signals` to `child` in one shell, back to back, `after` its start; returns its exit
+/// code and how long after the signals it came.
+fn signal_after(
+    child: &mut std::process::Child,
+    after: Duration,
+    signals: &[&str],
+) -> (Option<i32>, Duration) {
+    std::thread::sleep(after);
+    let pid = child.id();
+    let script: Vec<String> = signals.iter().map(|s| format!("kill {s} {pid}")).collect();
+    let sent = Instant::now();
+    let status = Command::new("sh")
+        .args(["-c", &script.join("; ")])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let code = child.wait().unwrap().code();
+    (code, sent.elapsed())
+}
+
+#[test]
+fn an_interrupt_mid_relaxation_answers_within_a_second_and_resumes_bit_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    // `interior_point` spends its step in factorisations, `pgs` in sweeps.
+    for (solver, n) in [("interior_point", 2000), ("pgs", 1000)] {
+        let scen = packing_scene(tmp.path(), n, solver);
+        let started = Instant::now();
+        let reference = run_to_end(tmp.path(), &scen, &format!("{solver}-whole"));
+        let whole = started.elapsed();
+        // A third of the way into its only step; sooner, if the run (on a machine busy with
+        // other tests when the reference ran) finished first.
+        let mut delay = whole / 3;
+        let dir = loop {
+            let out = format!("{solver}-stopped-{}", delay.as_millis());
+            let mut child = spawn_run(tmp.path(), &scen, &out);
+            let (code, answered) = signal_after(&mut child, delay, &["-TERM"]);
+            if code == Some(0) && delay > Duration::from_millis(200) {
+                delay /= 2;
+                continue;
+            }
+            assert_eq!(code, Some(4), "{solver}: exit code");
+            assert!(
+                answered < Duration::from_secs(1),
+                "{solver}: exited {answered:?} after SIGTERM, a step takes {whole:?}"
+            );
+            break tmp.path().join(&out);
+        };
+        let summary: Value =
+            serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["status"], "interrupted");
+        assert_eq!(
+            (summary["steps"].as_u64(), summary["time"].as_f64()),
+            (Some(0), Some(0.0))
+        );
+        assert_complete(&dir);
+        let cp = dir.join("checkpoints/checkpoint_00000000.json");
+        let o = colony(tmp.path(), &["resume", cp.to_str().unwrap()], None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in ["final.json", "series.csv"] {
+            assert!(
+                fs::read(reference.join(f)).unwrap() == fs::read(dir.join(f)).unwrap(),
+                "{solver}: {f} differs after the interrupted step was run again"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_second_signal_ends_the_run_at_once_writing_nothing_more() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = packing_scene(tmp.path(), 2000, "pgs");
+    let mut child = spawn_run(tmp.path(), &scen, "twice");
+    let (code, answered) =
+        signal_after(&mut child, Duration::from_millis(1500), &["-INT", "-TERM"]);
+    assert_eq!(code, Some(130), "exit code");
+    assert!(
+        answered < Duration::from_secs(1),
+        "exited {answered:?} after the signals"
+    );
+    let dir = tmp.path().join("twice");
+    assert!(!dir.join("summary.json").exists(), "wrote a summary");
+    assert_complete(&dir);
+}
+
+#[test]
+fn study_and_bench_answer_an_interrupt_within_a_second() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = packing_scene(tmp.path(), 2000, "pgs");
+    let commands: [(&str, Vec<&str>, &str); 3] = [
+        (
+            "study",
+            vec![
+                "study",
+                &scen,
+                "--vary",
+                "relaxation.tolerance=1e-3,2e-3",
+                "--no-fine-run",
+            ],
+            "study",
+        ),
+        (
+            "bench's packing",
+            vec!["bench", "--sizes", "0", "--memory", "0", "--colony", "none"],
+            "packing",
+        ),
+        (
+            "bench's scaling",
+            vec![
+                "bench",
+                "--packing",
+                "0",
+                "--memory",
+                "0",
+                "--colony",
+                "none",
+            ],
+            "scaling",
+        ),
+    ];
+    for (what, mut args, out) in commands {
+        match out {
+            "packing" => args.extend(["--packing", "3000", "--packing-solvers", "pgs"]),
+            "scaling" => args.extend(["--sizes", "300000"]),
+            _ => {}
+        }
+        args.extend(["--out", out]);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_colony"))
+            .current_dir(tmp.path())
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let (code, answered) = signal_after(&mut child, Duration::from_millis(1500), &["-INT"]);
+        assert_eq!(code, Some(4), "{what}: exit code");
+        assert!(
+            answered < Duration::from_secs(1),
+            "{what}: exited {answered:?} after SIGINT"
+        );
+        let dir = tmp.path().join(out);
+        for file in ["study.csv", "packing.csv", "scaling.csv"] {
+            assert!(!dir.join(file).exists(), "{what}: wrote {file}");
+        }
+    }
+}
+
+/// A tmpfs of `size` mounted on a new directory, unmounted when dropped; `None` where mounting
+/// is not allowed (not root, or a container without the right).
+struct Tmpfs(std::path::PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: &Path, size: &str) -> Option<Self> {
+        fs::create_dir_all(dir).unwrap();
+        let mounted = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir)
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        mounted.then(|| Self(dir.to_path_buf()))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// Every file under `dir` whose name starts with a dot, but the directory's lock.
+fn temporaries(dir: &Path) -> Vec<String> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = entry.path();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if p.is_dir() {
+                stack.push(p);
+            } else if name.starts_with('.') && name != ".colony.lock" {
+                found.push(p.display().to_string());
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn a_failing_write_leaves_only_complete_files_listed_in_the_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = "colony_small_2d.json";
+    let scen = write(
+        tmp.path(),
+        file,
+        &with_checkpoints(file, 50, |s| s["output"]["vtk"] = true.into()),
+    );
+    // A disk that fills mid-run: a 300 KiB tmpfs where the machine lets us mount one (CI runs
+    // as root), else a limit on the size of any one file the run writes (`ulimit -f`, with
+    // SIGXFSZ ignored so that the write fails rather than the process).
+    let mount = tmp.path().join("small-disk");
+    let tmpfs = Tmpfs::mount(&mount, "300k");
+    let out = mount.join("run");
+    let o = if tmpfs.is_some() {
+        colony(
+            tmp.path(),
+            &["run", &scen, "--out", out.to_str().unwrap()],
+            None,
+        )
+    } else {
+        eprintln!("no tmpfs could be mounted: the file-size limit stands in for a full disk");
+        let exe = env!("CARGO_BIN_EXE_colony");
+        let script = format!(
+            "ulimit -f 200; trap '' XFSZ; exec '{exe}' run '{scen}' --out '{}'",
+            out.display()
+        );
+        Command::new("sh").args(["-c", &script]).output().unwrap()
+    };
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("{}/", out.display()))
+            && (err.contains("No space left on device") || err.contains("File too large")),
+        "names the file and the OS error: {err}"
+    );
+    assert_eq!(temporaries(&out), Vec::<String>::new(), "temporaries left");
+    assert_complete(&out);
+    let summary: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "write_failed");
+    assert!(
+        err.contains(summary["error"].as_str().unwrap()),
+        "{summary}"
+    );
+    let outputs: Vec<&str> = summary["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(
+        outputs.contains(&"series.csv") && outputs.contains(&"vtk"),
+        "{outputs:?}"
+    );
+    for name in outputs {
+        assert!(out.join(name).exists(), "{name} is listed but missing");
+    }
+    // The series holds every step the run completed, and a checkpoint it wrote resumes.
+    let rows = fs::read_to_string(out.join("series.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(rows as u64, summary["steps"].as_u64().unwrap() + 1);
+    drop(tmpfs);
+
+    // A path that is a file where a folder must go: `png/` for `output.png_every`.
+    let scen = write(
+        tmp.path(),
+        "pictures.json",
+        &with_checkpoints(file, 50, |s| s["output"]["png_every"] = 16.into()),
+    );
+    let out = tmp.path().join("blocked");
+    fs::create_dir_all(&out).unwrap();
+    fs::write(out.join("png"), "not a folder").unwrap();
+    let o = colony(
+        tmp.path(),
+        &["run", &scen, "--out", out.to_str().unwrap()],
+        None,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("{}", out.join("png").display())),
+        "{err}"
+    );
+    assert_eq!(temporaries(&out), Vec::<String>::new(), "temporaries left");
+    assert_complete(&out);
+}
+
+#[test]
+fn two_runs_never_share_an_output_directory_and_a_killed_one_frees_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scen = packing_scene(tmp.path(), 1000, "pgs");
+    let mut first = spawn_run(tmp.path(), &scen, "shared");
+    let dir = tmp.path().join("shared");
+    let pid = first.id().to_string();
+    let start = Instant::now();
+    while fs::read_to_string(dir.join(".colony.lock")).map_or(true, |t| t.trim() != pid) {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the first run took no lock"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let shared = dir.to_str().unwrap();
+    let others: [&[&str]; 3] = [
+        &["run", &scen, "--out", shared],
+        &["run", &scen, "--out", shared, "--force"],
+        &[
+            "study",
+            &scen,
+            "--vary",
+            "relaxation.tolerance=1e-3",
+            "--out",
+            shared,
+        ],
+    ];
+    for args in others {
+        let o = colony(tmp.path(), args, None);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(shared) && err.contains(&format!("pid {pid}")),
+            "{args:?} names the directory and the holder: {err}"
+        );
+    }
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "the first run was disturbed"
+    );
+    let _ = first.kill(); // SIGKILL: the operating system drops its lock
+    let _ = first.wait();
+    let o = colony(
+        tmp.path(),
+        &["run", &scen, "--out", shared, "--force"],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -145,9 +145,13 @@ pub fn relax_packing(
             method,
             warm_start: 0.0,
             travel: 0.5 * skin,
+            cancel: crate::run::interrupt_token(),
             ..RelaxParams::jacobi(tolerance, cap - fire_sweeps, factor)
         };
         let report = relaxer.relax(&mut x, &mut d, r, m, &contacts, &params);
+        if params.cancel.requested() {
+            break;
+        }
         sweeps += u64::from(report.iterations);
         visits += report.pair_visits;
         if report.outran {
@@ -192,6 +196,7 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, CliError> {
 /// # Errors
 /// [`CliError::Io`] if an output cannot be written, [`CliError::Input`] for a bad scene.
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    crate::run::install_interrupt_handler();
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Io(format!("{}: {e}", args.out.display())))?;
     if args.memory > 0 {
@@ -320,9 +325,7 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
         if squeezed {
             cmd.arg("--memory-probe-squeezed");
         }
-        let output = cmd
-            .output()
-            .map_err(|e| CliError::Io(format!("memory probe: {e}")))?;
+        let output = probe_output(cmd)?;
         let text = String::from_utf8_lossy(&output.stdout);
         let mut it = text
             .split_whitespace()
@@ -353,6 +356,26 @@ fn memory(n: usize, out: &Path) -> Result<(), CliError> {
         );
     }
     write_atomic(&out.join("memory.csv"), csv.as_bytes())
+}
+
+/// The memory probe child's output, polling for an interrupt every 50 ms while it runs (and
+/// killing it on one).
+fn probe_output(mut cmd: Command) -> Result<std::process::Output, CliError> {
+    let io = |e: std::io::Error| CliError::Io(format!("memory probe: {e}"));
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(io)?;
+    while child.try_wait().map_err(io)?.is_none() {
+        if let Err(e) = answer_interrupt() {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(e);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().map_err(io)
 }
 
 /// glibc's tunables for the memory probe's child: `tunables` (the parent's, if any) with the
@@ -386,28 +409,48 @@ struct ScalingRow {
 /// counts alike, so their ratio is measured on the same minutes rather than on minutes apart.
 /// Each run is preceded by a task on every thread of its pool, so that threads which slept
 /// while the other pool ran are awake, as in a run that keeps its pool busy.
+///
+/// # Errors
+/// [`CliError::Interrupted`] once SIGINT or SIGTERM has arrived, polled before every run.
 fn alternating<S: Send, T: Send>(
     pools: &[rayon::ThreadPool; 2],
     states: &mut [S; 2],
     repeats: usize,
     f: impl Fn(&mut S) -> T + Sync,
-) -> [Vec<T>; 2] {
+) -> Result<[Vec<T>; 2], CliError> {
     let mut results = [Vec::new(), Vec::new()];
     for rep in 0..repeats {
         for k in [rep % 2, 1 - rep % 2] {
+            answer_interrupt()?;
             let state = &mut states[k];
             pools[k].broadcast(|_| ());
             let t = pools[k].install(|| f(state));
             results[k].push(t);
         }
     }
-    results
+    Ok(results)
+}
+
+/// [`CliError::Interrupted`] once SIGINT or SIGTERM has arrived: every part polls it between its
+/// runs, and its solvers poll the same token ([`crate::run::interrupt_token`]) every iteration.
+fn answer_interrupt() -> Result<(), CliError> {
+    if crate::run::interrupt_token().requested() {
+        return Err(CliError::Interrupted(
+            "bench interrupted; the parts it had finished are written, the rest are not"
+                .to_string(),
+        ));
+    }
+    Ok(())
 }
 
 /// STREAM's triad `c = a + 1.5 b` over arrays of `len` values on 1 and 2 threads,
 /// alternating: the median seconds of one pass on each, and the bytes a pass counts (24 a
 /// value, STREAM's convention: the write-allocate read of `c` is not counted).
-fn triad(pools: &[rayon::ThreadPool; 2], len: usize, repeats: usize) -> ([f64; 2], f64) {
+fn triad(
+    pools: &[rayon::ThreadPool; 2],
+    len: usize,
+    repeats: usize,
+) -> Result<([f64; 2], f64), CliError> {
     let (a, b) = (vec![1.0_f64; len], vec![2.0_f64; len]);
     let mut cs = [vec![0.0_f64; len], vec![0.0_f64; len]];
     let pass = |c: &mut Vec<f64>| {
@@ -418,16 +461,20 @@ fn triad(pools: &[rayon::ThreadPool; 2], len: usize, repeats: usize) -> ([f64; 2
             .for_each(|(c, (a, b))| *c = a + 1.5 * b);
         t.elapsed().as_secs_f64()
     };
-    alternating(pools, &mut cs, 1, pass);
-    let times = alternating(pools, &mut cs, repeats, pass).map(median);
-    (times, (3 * 8 * len) as f64)
+    alternating(pools, &mut cs, 1, pass)?;
+    let times = alternating(pools, &mut cs, repeats, pass)?.map(median);
+    Ok((times, (3 * 8 * len) as f64))
 }
 
 /// Independent multiply–add chains that live in registers (16 a task, 64 tasks of `steps`
 /// steps each), on 1 and 2 threads, alternating: the median seconds of one pass on each, and
 /// the multiply–adds a pass makes. No memory traffic and nothing shared, so its speed-up on 2
 /// threads is what the machine gives a loop that is limited by neither.
-fn chains(pools: &[rayon::ThreadPool; 2], steps: usize, repeats: usize) -> ([f64; 2], f64) {
+fn chains(
+    pools: &[rayon::ThreadPool; 2],
+    steps: usize,
+    repeats: usize,
+) -> Result<([f64; 2], f64), CliError> {
     const TASKS: usize = 64;
     const CHAINS: usize = 16;
     let pass = |(): &mut ()| {
@@ -448,9 +495,9 @@ fn chains(pools: &[rayon::ThreadPool; 2], steps: usize, repeats: usize) -> ([f64
         std::hint::black_box(sum);
         t.elapsed().as_secs_f64()
     };
-    alternating(pools, &mut [(), ()], 1, pass);
-    let times = alternating(pools, &mut [(), ()], repeats, pass).map(median);
-    (times, (TASKS * CHAINS * steps) as f64)
+    alternating(pools, &mut [(), ()], 1, pass)?;
+    let times = alternating(pools, &mut [(), ()], repeats, pass)?.map(median);
+    Ok((times, (TASKS * CHAINS * steps) as f64))
 }
 
 fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
@@ -462,8 +509,8 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
     let largest = sizes.iter().max().copied().unwrap_or(0).max(512);
     let mut csv = String::from("loop,threads,work,seconds,giga_per_s,speedup\n");
     for (name, (times, work)) in [
-        ("triad_bytes", triad(&pools, 8 * largest, 21)),
-        ("chain_multiply_adds", chains(&pools, largest / 8, 21)),
+        ("triad_bytes", triad(&pools, 8 * largest, 21)?),
+        ("chain_multiply_adds", chains(&pools, largest / 8, 21)?),
     ] {
         for (k, &t) in times.iter().enumerate() {
             let rate = work / t / 1e9;
@@ -499,7 +546,7 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                 *contacts = ContactList::new(n, grid_pairs(x, r, 0.0));
                 let _ = (contacts.incidence(), contacts.colours());
                 t.elapsed().as_secs_f64()
-            });
+            })?;
             let [contacts, _] = lists;
             // The marginal cost of a sweep: (t(1 + SWEEPS) − t(1)) / SWEEPS, so the per-call
             // set-up (buffers sized, the first measure) is not counted; one relaxer per pool
@@ -509,6 +556,7 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                     let params = RelaxParams {
                         method,
                         warm_start: 0.0,
+                        cancel: crate::run::interrupt_token(),
                         ..RelaxParams::jacobi(0.0, sweeps, 0.5)
                     };
                     let mut y = x.to_vec();
@@ -518,16 +566,18 @@ fn scaling(sizes: &[usize], out: &Path) -> Result<(), CliError> {
                     t.elapsed().as_secs_f64()
                 };
                 let mut relaxers = [Relaxer::new(), Relaxer::new()];
-                alternating(&pools, &mut relaxers, 1, |relaxer| timed(relaxer, 1));
-                alternating(&pools, &mut relaxers, repeats, |relaxer| {
+                alternating(&pools, &mut relaxers, 1, |relaxer| timed(relaxer, 1))?;
+                let times = alternating(&pools, &mut relaxers, repeats, |relaxer| {
                     (timed(relaxer, 1), timed(relaxer, 1 + SWEEPS))
-                })
-                .map(|times| {
+                })?;
+                // A sweep cut short by an interrupt is not timed.
+                answer_interrupt()?;
+                Ok::<_, CliError>(times.map(|times| {
                     let (one, more): (Vec<f64>, Vec<f64>) = times.into_iter().unzip();
                     (median(more) - median(one)) / f64::from(SWEEPS)
-                })
+                }))
             };
-            let (jacobi, pgs) = (sweep(Method::Jacobi), sweep(Method::Pgs));
+            let (jacobi, pgs) = (sweep(Method::Jacobi)?, sweep(Method::Pgs)?);
             for (k, detect) in detect.into_iter().enumerate() {
                 let row = ScalingRow {
                     grains: n,
@@ -691,6 +741,7 @@ fn packing(n: usize, solvers: &[PackingSolver], out: &Path) -> Result<(), CliErr
     let mut rows = Vec::new();
     for &(name, method, factor) in solvers {
         let o = relax_packing(&x0, &r, &m, method, factor, 1e-3 * mean_r, 100_000);
+        answer_interrupt()?;
         let (worst, _) = max_overlap(&o.positions, &r, &grid_pairs(&o.positions, &r, 0.0));
         eprintln!(
             "packing: {name} {:.3} s, {} sweeps, {} list builds, converged {}",
@@ -803,6 +854,7 @@ fn grow<V: Vector>(
     budget_s: f64,
 ) -> Result<(Vec<GrowthRow>, String), CliError> {
     let mut sim = Simulation::<V>::new(scenario).map_err(|e| CliError::Input(e.0))?;
+    sim.set_cancel(crate::run::interrupt_token());
     let mut rows = Vec::new();
     let mut total = 0.0;
     while !sim.is_finished() {
@@ -813,6 +865,7 @@ fn grow<V: Vector>(
         let result = sim.step();
         let wall = t.elapsed().as_secs_f64();
         total += wall;
+        answer_interrupt()?;
         if let Err(e) = result {
             return Ok((rows, format!("failed: {e}")));
         }

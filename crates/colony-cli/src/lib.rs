@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 pub mod bench;
 pub mod figures;
 pub mod inspect;
+pub mod lock;
 pub mod output;
 pub mod plot;
 pub mod render;

@@ -16,14 +16,23 @@ use crate::CliError;
 ///
 /// # Errors
 /// [`CliError::Io`] naming the file.
+/// On failure the temporary is removed and `path` is as it was.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     let tmp = temporary_name(path);
     let io = |e: std::io::Error| CliError::Io(format!("{}: {e}", path.display()));
     let mut f = File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    fs::rename(&tmp, path).map_err(io)
+    let written = f
+        .write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .and_then(|()| {
+            drop(f);
+            fs::rename(&tmp, path)
+        });
+    if let Err(e) = written {
+        let _ = fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    Ok(())
 }
 
 /// `dir/.name.tmp.ext`: hidden, same directory (so the rename is atomic), same extension (so
@@ -99,11 +108,26 @@ fn grain_spec<V: Vector>(g: &GrainState<V>) -> GrainSpec {
 }
 
 /// `series.csv`, streamed to a temporary file and renamed into place by [`Self::finish`].
+///
+/// Dropped unfinished (a run that ends on an error), it is put in place with the rows written
+/// so far, or, if that fails too (a full disk), its temporary is removed. A killed process
+/// leaves the temporary, which `colony resume` reads.
 pub struct SeriesWriter {
     path: PathBuf,
     tmp: PathBuf,
-    out: BufWriter<File>,
+    /// `None` once finished.
+    out: Option<BufWriter<File>>,
     rows: u64,
+}
+
+impl Drop for SeriesWriter {
+    fn drop(&mut self) {
+        if let Some(out) = self.out.take()
+            && Self::put_in_place(out, &self.tmp, &self.path).is_err()
+        {
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
@@ -152,7 +176,7 @@ impl SeriesWriter {
         Ok(Self {
             path: path.to_path_buf(),
             tmp,
-            out: BufWriter::new(file),
+            out: Some(BufWriter::new(file)),
             rows: 0,
         })
     }
@@ -168,13 +192,20 @@ impl SeriesWriter {
     /// # Errors
     /// [`CliError::Io`] naming the file.
     pub fn flush(&mut self) -> Result<(), CliError> {
-        self.out
+        self.writer()
             .flush()
             .map_err(|e| CliError::Io(format!("{}: {e}", self.path.display())))
     }
 
+    fn writer(&mut self) -> &mut BufWriter<File> {
+        self.out
+            .as_mut()
+            .expect("a series writer is used only until finished")
+    }
+
     fn line(&mut self, s: &str) -> Result<(), CliError> {
-        writeln!(self.out, "{s}").map_err(|e| CliError::Io(format!("{}: {e}", self.path.display())))
+        writeln!(self.writer(), "{s}")
+            .map_err(|e| CliError::Io(format!("{}: {e}", self.path.display())))
     }
 
     /// Appends rows.
@@ -210,11 +241,22 @@ impl SeriesWriter {
     ///
     /// # Errors
     /// [`CliError::Io`] naming the file.
-    pub fn finish(self) -> Result<(), CliError> {
-        let io = |e: std::io::Error| CliError::Io(format!("{}: {e}", self.path.display()));
-        let file = self.out.into_inner().map_err(|e| io(e.into_error()))?;
-        file.sync_all().map_err(io)?;
-        fs::rename(&self.tmp, &self.path).map_err(io)
+    /// On failure the writer is dropped: see [`SeriesWriter`].
+    pub fn finish(mut self) -> Result<(), CliError> {
+        let out = self.out.take().expect("finished once");
+        Self::put_in_place(out, &self.tmp, &self.path)
+            .map_err(|e| CliError::Io(format!("{}: {e}", self.path.display())))
+            .inspect_err(|_| {
+                let _ = fs::remove_file(&self.tmp);
+            })
+    }
+
+    fn put_in_place(out: BufWriter<File>, tmp: &Path, path: &Path) -> std::io::Result<()> {
+        let file = out
+            .into_inner()
+            .map_err(std::io::IntoInnerError::into_error)?;
+        file.sync_all()?;
+        fs::rename(tmp, path)
     }
 }
 

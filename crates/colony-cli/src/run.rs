@@ -18,6 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use colony_ecs::checkpoint::Checkpoint;
 
+use crate::lock::{DirLock, lock_dir};
 use crate::output::{GrainsFile, SeriesWriter, write_atomic, write_json};
 use crate::plot::{self, Disc};
 use crate::vtk::VtkSeries;
@@ -29,7 +30,8 @@ pub struct Summary {
     pub name: String,
     /// 2 or 3.
     pub dimension: usize,
-    /// `"completed"`, `"interrupted"`, `"not_converged"`, `"non_finite"` or `"unstable"`.
+    /// `"completed"`, `"interrupted"`, `"not_converged"`, `"non_finite"`, `"unstable"` or
+    /// `"write_failed"`.
     pub status: String,
     /// Whether every step's relaxation reached tolerance and no step failed; `None` (written as
     /// `null`) in a scene without a relaxation, whose overlaps nothing bounds.
@@ -56,6 +58,9 @@ pub struct Summary {
     /// past the stability limit and `contact_force.substep` is on); `None` (written as `null`) in
     /// a scene without a contact force.
     pub integration_substeps: Option<u64>,
+    /// The other outputs in the run's directory when the summary was written, each complete:
+    /// the names of [`OUTPUT_NAMES`] present, and `png` (the `output.png_every` pictures).
+    pub outputs: Vec<String>,
     /// The failure, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -87,7 +92,7 @@ pub fn output_dir(scenario: &Scenario, out: Option<&Path>) -> PathBuf {
 pub fn run_file(path: &Path, out: Option<&Path>, force: bool) -> Result<PathBuf, CliError> {
     let scenario = Scenario::load(path).map_err(|e| CliError::Input(e.to_string()))?;
     let dir = output_dir(&scenario, out);
-    prepare_dir(&dir, force)?;
+    let _lock = prepare_dir(&dir, force)?;
     install_interrupt_handler();
     let failure = match scenario.dimension {
         2 => run::<DVec2>(&scenario, &dir, true)?.failure,
@@ -116,12 +121,16 @@ pub const OUTPUT_NAMES: [&str; 9] = [
     "checkpoints",
 ];
 
-/// Refuses to mix a new run with an earlier one in `dir` unless `force`, which removes the
-/// earlier run's outputs (and nothing else); then checks that `dir` can be written.
+/// Checks that `dir` can be written, takes its lock ([`crate::lock`]: held until the returned
+/// guard is dropped), and refuses to mix a new run with an earlier one in `dir` unless `force`,
+/// which removes the earlier run's outputs (and nothing else).
 ///
 /// # Errors
-/// [`CliError::Input`] if `dir` holds an earlier run and `force` is off, or cannot be written.
-pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), CliError> {
+/// [`CliError::Input`] if `dir` cannot be written, another process holds it, or it holds an
+/// earlier run and `force` is off.
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<DirLock, CliError> {
+    check_writable(dir)?;
+    let lock = lock_dir(dir)?;
     let present: Vec<&str> = OUTPUT_NAMES
         .iter()
         .copied()
@@ -146,7 +155,11 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), CliError> {
             removed.map_err(|e| CliError::Io(format!("{}: {e}", p.display())))?;
         }
     }
-    // Writable? Probe the nearest existing ancestor without creating the directory yet.
+    Ok(lock)
+}
+
+/// Whether `dir` could be written: probes the nearest existing ancestor without creating it.
+fn check_writable(dir: &Path) -> Result<(), CliError> {
     let mut probe = dir;
     while !probe.exists() {
         match probe.parent() {
@@ -216,6 +229,8 @@ pub fn resume_file(path: &Path, out: Option<&Path>) -> Result<PathBuf, CliError>
         .and_then(Path::parent)
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     let dir = out.map_or_else(|| source.clone(), Path::to_path_buf);
+    check_writable(&dir)?;
+    let _lock = lock_dir(&dir)?;
     install_interrupt_handler();
     let failure = match cp.scenario.dimension {
         2 => resume::<DVec2>(&cp, path, &source, &dir)?.failure,
@@ -287,13 +302,100 @@ pub fn install_interrupt_handler() {
 
 /// Steps `sim` to its end (or a failure, or an interrupt), streaming the series, writing
 /// snapshots and checkpoints, then the final outputs.
+///
+/// A write that fails ends the run with [`CliError::Io`]: the series is put in place with the
+/// rows written so far (or, if that fails too, its temporary is removed), the files completed
+/// before stay as they were, and `summary.json` says `write_failed` and lists them, if it can
+/// still be written.
 fn drive<V: Vector>(
     mut sim: Simulation<V>,
     scenario: &Scenario,
     dir: &Path,
     pictures: bool,
+    series: SeriesWriter,
+    vtk: Option<VtkSeries>,
+) -> Result<RunResult<V>, CliError> {
+    let start = Instant::now();
+    let result = drive_steps(&mut sim, scenario, dir, pictures, series, vtk, start);
+    if let Err(CliError::Io(message)) = &result {
+        let clock = sim.clock();
+        let summary = summarise(
+            &sim,
+            scenario,
+            dir,
+            Ending {
+                status: "write_failed",
+                grains: sim.grains().len(),
+                steps: clock.step,
+                time: clock.time,
+                wall_time_s: start.elapsed().as_secs_f64(),
+                failure: None,
+                error: Some(message.clone()),
+            },
+        );
+        // Best effort: the disk that refused the last write may refuse this one too.
+        let _ = write_json(&dir.join("summary.json"), &summary);
+    }
+    result
+}
+
+/// How a run ended, for its [`Summary`].
+struct Ending<'a> {
+    status: &'static str,
+    grains: usize,
+    steps: u64,
+    time: f64,
+    wall_time_s: f64,
+    failure: Option<&'a StepFailure>,
+    error: Option<String>,
+}
+
+/// The summary of `sim` as it ended, listing the outputs now in `dir`.
+fn summarise<V: Vector>(
+    sim: &Simulation<V>,
+    scenario: &Scenario,
+    dir: &Path,
+    end: Ending<'_>,
+) -> Summary {
+    let stats = sim.stats();
+    Summary {
+        name: scenario.name().to_string(),
+        dimension: V::DIM,
+        status: end.status.to_string(),
+        converged: scenario
+            .relaxation
+            .is_some()
+            .then_some(end.failure.is_none()),
+        grains: end.grains,
+        steps: end.steps,
+        time: end.time,
+        wall_time_s: end.wall_time_s,
+        threads: rayon::current_num_threads(),
+        max_overlap: stats.max_overlap,
+        momentum: stats.momentum.to_vec(),
+        com: stats.centre_of_mass.to_vec(),
+        relaxation_iterations: sim.relaxation_stats().total_iterations,
+        integration_substeps: sim.integration_stats().map(|s| s.total_substeps),
+        outputs: OUTPUT_NAMES
+            .iter()
+            .chain(&["png"])
+            .filter(|&&n| n != "summary.json" && dir.join(n).exists())
+            .map(|&n| n.to_string())
+            .collect(),
+        error: end.error,
+    }
+}
+
+/// [`drive`]'s steps and outputs; the series writer is dropped (finished or removed) on an
+/// early return.
+fn drive_steps<V: Vector>(
+    sim: &mut Simulation<V>,
+    scenario: &Scenario,
+    dir: &Path,
+    pictures: bool,
     mut series: SeriesWriter,
     mut vtk: Option<VtkSeries>,
+    start: Instant,
 ) -> Result<RunResult<V>, CliError> {
     let png_every = scenario.output.png_every.filter(|_| pictures);
     if png_every.is_some() {
@@ -310,7 +412,6 @@ fn drive<V: Vector>(
         scenario.grains.len(),
         sim.plan()
     );
-    let start = Instant::now();
     let first_step = sim.clock().step;
     let mut failure = None;
     let mut interrupted = false;
@@ -349,7 +450,7 @@ fn drive<V: Vector>(
             && clock.step.is_multiple_of(k)
             && !sim.is_finished()
         {
-            write_checkpoint(&sim, scenario, dir, &mut series)?;
+            write_checkpoint(sim, scenario, dir, &mut series)?;
         }
         if clock.step.is_multiple_of(16) || sim.is_finished() {
             let rate = (clock.step - first_step) as f64 / start.elapsed().as_secs_f64().max(1e-9);
@@ -364,7 +465,7 @@ fn drive<V: Vector>(
     progress.finish_and_clear();
     let wall_time_s = start.elapsed().as_secs_f64();
     let checkpoint = if interrupted {
-        Some(write_checkpoint(&sim, scenario, dir, &mut series)?)
+        Some(write_checkpoint(sim, scenario, dir, &mut series)?)
     } else {
         None
     };
@@ -377,7 +478,6 @@ fn drive<V: Vector>(
         (sim.grains(), clock.time, clock.step)
     };
     let file = GrainsFile::new(time, &grains);
-    let stats = sim.stats();
     let status = match (&failure, interrupted) {
         (None, false) => "completed",
         (None, true) => "interrupted",
@@ -386,32 +486,30 @@ fn drive<V: Vector>(
         (Some(StepFailure::Unstable { .. }), _) => "unstable",
         (Some(StepFailure::Interrupted { .. }), _) => "interrupted",
     };
-    let summary = Summary {
-        name: scenario.name().to_string(),
-        dimension: V::DIM,
-        status: status.to_string(),
-        converged: scenario.relaxation.is_some().then_some(failure.is_none()),
-        grains: grains.len(),
-        steps,
-        time,
-        wall_time_s,
-        threads: rayon::current_num_threads(),
-        max_overlap: stats.max_overlap,
-        momentum: stats.momentum.to_vec(),
-        com: stats.centre_of_mass.to_vec(),
-        relaxation_iterations: sim.relaxation_stats().total_iterations,
-        integration_substeps: sim.integration_stats().map(|s| s.total_substeps),
-        error: failure.as_ref().map(ToString::to_string),
-    };
     if failure.is_some() {
         write_json(&dir.join("last_good.json"), &file)?;
     } else if !interrupted {
         write_json(&dir.join("final.json"), &file)?;
     }
-    write_json(&dir.join("summary.json"), &summary)?;
     if pictures && !interrupted {
         draw_run(dir, scenario.name(), time, &grains)?;
     }
+    // Last, so that it lists every other output as complete.
+    let summary = summarise(
+        sim,
+        scenario,
+        dir,
+        Ending {
+            status,
+            grains: grains.len(),
+            steps,
+            time,
+            wall_time_s,
+            failure: failure.as_ref(),
+            error: failure.as_ref().map(ToString::to_string),
+        },
+    );
+    write_json(&dir.join("summary.json"), &summary)?;
     if let Some(path) = checkpoint {
         return Err(CliError::Interrupted(format!(
             "interrupted at step {} (t = {time}); resume with `colony resume {}`",

@@ -88,10 +88,20 @@ fn simulate_in<V: Vector>(
     if let Some(audit) = audit {
         sim.enable_relaxation_audit(audit);
     }
+    let cancel = crate::run::interrupt_token();
+    sim.set_cancel(cancel);
     let mut rows: Vec<Row> = sim.drain_series().iter().map(row).collect();
     let mut failure = None;
     while !sim.is_finished() {
-        if let Err(f) = sim.step() {
+        let step = sim.step();
+        if cancel.requested() {
+            return Err(CliError::Interrupted(format!(
+                "{}: interrupted at step {}",
+                scenario.name(),
+                sim.clock().step
+            )));
+        }
+        if let Err(f) = step {
             failure = Some(f.to_string());
             break;
         }
@@ -128,7 +138,8 @@ fn simulate_in<V: Vector>(
 /// Runs a validated scenario to its end in memory.
 ///
 /// # Errors
-/// [`CliError::Input`] if the scenario cannot be set up.
+/// [`CliError::Input`] if the scenario cannot be set up; [`CliError::Interrupted`] once SIGINT
+/// or SIGTERM has arrived (polled by the relaxation every iteration, and between steps).
 pub fn simulate(scenario: &Scenario) -> Result<Trace, CliError> {
     match scenario.dimension {
         2 => simulate_in::<DVec2>(scenario, None),

@@ -212,9 +212,11 @@ pub fn study(
         .enumerate()
         .filter(|(k, _)| k % shard.count == shard.index - 1)
         .collect();
+    let _lock = crate::lock::lock_dir(out)?;
     let bar = crate::run::progress_bar(mine.len() as u64);
+    crate::run::install_interrupt_handler();
     let mut rows = Vec::new();
-    for (_, values) in &mine {
+    for (done, (_, values)) in mine.iter().enumerate() {
         let mut doc = base.clone();
         for (v, value) in vary.iter().zip(values) {
             set_path(&mut doc, &v.path, value.clone()).map_err(CliError::Input)?;
@@ -236,7 +238,16 @@ pub fn study(
             .any(|v| v.path.starts_with("relaxation."))
             .then(|| s.relaxation.as_ref().map(|r| r.tolerance * 1e-3))
             .flatten();
-        let (positions, trace, wall) = final_positions(&s, audit)?;
+        // The outputs are written only once every run is done: an interrupted study leaves none.
+        let interrupted = |e: CliError| match e {
+            CliError::Interrupted(why) => CliError::Interrupted(format!(
+                "{why}, in run {} of {}; nothing written",
+                done + 1,
+                mine.len()
+            )),
+            e => e,
+        };
+        let (positions, trace, wall) = final_positions(&s, audit).map_err(interrupted)?;
         let (error, reference) = match s.two_grain_case() {
             Some(case) => {
                 let (m, b) = case.positions_at(s.time.t_end);
@@ -248,7 +259,7 @@ pub fn study(
             None => {
                 let mut fine = s.clone();
                 fine.time.dt /= 4.0;
-                let (reference, _, _) = final_positions(&fine, None)?;
+                let (reference, _, _) = final_positions(&fine, None).map_err(interrupted)?;
                 let e = positions
                     .iter()
                     .filter_map(|(id, x)| reference.get(id).map(|y| distance(x, y)))
@@ -609,6 +620,7 @@ fn known_columns(header: &[String]) -> Option<usize> {
 /// first part's, or a row has the wrong number of fields or a number that does not parse (the
 /// message names the file, the line and the column).
 pub fn merge(parts: &[PathBuf], out: &Path) -> Result<(), CliError> {
+    let _lock = crate::lock::lock_dir(out)?;
     let mut header: Option<Vec<String>> = None;
     let mut rows = Vec::new();
     for dir in parts {
