@@ -737,3 +737,82 @@ fn two_runs_never_share_an_output_directory_and_a_killed_one_frees_it() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// `(t, grains)` of every row of a `series.csv` from time `from` on.
+fn counts_from(series: &Path, from: f64) -> Vec<(f64, u64)> {
+    let text = fs::read_to_string(series).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let mut f = l.split(',').skip(1);
+            (
+                f.next().unwrap().parse().unwrap(),
+                f.next().unwrap().parse().unwrap(),
+            )
+        })
+        .filter(|&(t, _)| t >= from)
+        .collect()
+}
+
+/// Each grain's lineage in a `final.json`: id, mother, generation, birth time.
+fn lineages(file: &Path) -> Vec<(u64, Option<u64>, u64, Option<f64>)> {
+    let v: Value = serde_json::from_str(&fs::read_to_string(file).unwrap()).unwrap();
+    v["grains"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            (
+                g["id"].as_u64().unwrap(),
+                g["parent"].as_u64(),
+                g["generation"].as_u64().unwrap_or(0),
+                g["birth_time"].as_f64(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_continued_from_its_final_json_buds_on_the_same_schedule() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The nutrient-limited colony pauses its inner grains (their next buds are late by every
+    // paused step); the plain one never pauses.
+    for (file, t1, t2) in [
+        ("yeast_colony_2d_nutrients.json", 7.0, 9.0),
+        ("colony_small_2d.json", 3.0, 5.5),
+    ] {
+        let scene =
+            |t_end: f64| with_checkpoints(file, 1_000_000, |s| s["time"]["t_end"] = t_end.into());
+        let whole = run_to_end(
+            tmp.path(),
+            &write(tmp.path(), "whole.json", &scene(t2)),
+            &format!("{file}-whole"),
+        );
+        let first = run_to_end(
+            tmp.path(),
+            &write(tmp.path(), "first.json", &scene(t1)),
+            &format!("{file}-first"),
+        );
+        // The second half, as a user writes it: the first half's grains, from its time.
+        let state: Value =
+            serde_json::from_str(&fs::read_to_string(first.join("final.json")).unwrap()).unwrap();
+        let mut rest: Value = serde_json::from_str(&scene(t2)).unwrap();
+        rest["grains"] = state["grains"].clone();
+        rest["time"]["t_start"] = state["time"].clone();
+        let rest = run_to_end(
+            tmp.path(),
+            &write(tmp.path(), "rest.json", &rest.to_string()),
+            &format!("{file}-rest"),
+        );
+        assert_eq!(
+            counts_from(&rest.join("series.csv"), t1),
+            counts_from(&whole.join("series.csv"), t1),
+            "{file}: the grain count of each step after t = {t1}"
+        );
+        assert_eq!(
+            lineages(&rest.join("final.json")),
+            lineages(&whole.join("final.json")),
+            "{file}: the grains born, their mothers and birth times"
+        );
+    }
+}

@@ -103,6 +103,7 @@ fn grain_spec<V: Vector>(g: &GrainState<V>) -> GrainSpec {
             buds: b.buds,
             last_site: b.last_site.map(Vector::to_vec),
             axis: b.axis.map(Vector::to_vec),
+            next_time: g.next_bud_time,
         }),
     }
 }

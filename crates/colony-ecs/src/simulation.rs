@@ -38,6 +38,8 @@ pub struct GrainState<V: Vector> {
     pub birth_time: Option<f64>,
     /// Budding record, in scenes with budding.
     pub bud_state: Option<BudState<V>>,
+    /// When the next bud is due (the growth layer's pauses included), in scenes with budding.
+    pub next_bud_time: Option<f64>,
     /// Centre.
     pub position: V,
     /// Integrated velocity.
@@ -420,9 +422,12 @@ impl<V: Vector> Simulation<V> {
                     .growth
                     .as_ref()
                     .map_or(t0, |g| g.law(spec.radius).maturity_time());
+                // A state file's own schedule (it holds the pauses); else the law's.
                 entity.insert(Budding {
                     state,
-                    next_time: bud_time(maturity, b.delay, b.period, state.buds),
+                    next_time: record
+                        .next_time
+                        .unwrap_or_else(|| bud_time(maturity, b.delay, b.period, state.buds)),
                 });
             }
             spawned.push((id, entity.id()));
@@ -704,6 +709,7 @@ impl<V: Vector> Simulation<V> {
                 // The first record of a grain in the snapshot is its state before the step.
                 if let Some((_, b)) = snapshot.budding.iter().find(|(i, _)| *i == k) {
                     g.bud_state = Some(b.state);
+                    g.next_bud_time = Some(b.next_time);
                 }
                 if let Some((_, law)) = snapshot.growth.iter().find(|(i, _)| *i == k) {
                     g.growth = Some(*law);
@@ -727,6 +733,7 @@ impl<V: Vector> Simulation<V> {
             generation: lineage.generation(),
             birth_time: lineage.birth_time(),
             bud_state: w.get::<Budding<V>>(e).map(|b| b.state),
+            next_bud_time: w.get::<Budding<V>>(e).map(|b| b.next_time),
             position: w.get::<Position<V>>(e).expect("grain").0,
             velocity: w.get::<Velocity<V>>(e).map_or(V::ZERO, |v| v.0),
             induced_velocity: w.get::<InducedVelocity<V>>(e).expect("grain").0,

@@ -144,6 +144,10 @@ pub struct BudStateSpec {
     /// default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<Vec<f64>>,
+    /// When the next bud is due, the growth layer's pauses included; default: maturity +
+    /// `delay` + `buds` × `period`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub next_time: Option<f64>,
 }
 
 /// Bud-site patterns.

@@ -587,6 +587,11 @@ fn every_check_names_its_path_and_its_problem() {
             "finite",
         ),
         (
+            "grains[0].bud_state.next_time",
+            |s| bud_state(s).next_time = Some(f64::INFINITY),
+            "finite",
+        ),
+        (
             "grains[0].birth_time",
             |s| s.grains[0].birth_time = Some(NAN),
             "finite",

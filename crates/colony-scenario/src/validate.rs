@@ -512,6 +512,9 @@ impl Scenario {
                         unit(&at, v)?;
                     }
                 }
+                if let Some(t) = state.next_time {
+                    finite(&format!("grains[{k}].bud_state.next_time"), t)?;
+                }
             }
             if let Some(t) = g.birth_time {
                 finite(&format!("grains[{k}].birth_time"), t)?;
