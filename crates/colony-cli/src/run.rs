@@ -532,6 +532,7 @@ fn write_checkpoint<V: Vector>(
     dir: &Path,
     series: &mut SeriesWriter,
 ) -> Result<PathBuf, CliError> {
+    let started = Instant::now();
     series.flush()?;
     let folder = dir.join("checkpoints");
     std::fs::create_dir_all(&folder)
@@ -541,6 +542,13 @@ fn write_checkpoint<V: Vector>(
     let text =
         serde_json::to_string(&cp).map_err(|e| CliError::Io(format!("{}: {e}", path.display())))?;
     write_atomic(&path, text.as_bytes())?;
+    tracing::info!(
+        "checkpoint {}: {} grains, {} bytes in {:.3} s",
+        path.display(),
+        cp.grains.len(),
+        text.len(),
+        started.elapsed().as_secs_f64()
+    );
     Ok(path)
 }
 

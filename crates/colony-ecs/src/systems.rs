@@ -4,7 +4,8 @@
 
 use bevy_ecs::prelude::*;
 use colony_kernel::budding::{BudState, adjacent_angle, bud_direction, bud_time};
-use colony_kernel::geometry::{ContactList, grid_pairs, max_overlap, spatial_order};
+use colony_kernel::cancel::Cancel;
+use colony_kernel::geometry::{ContactList, grid_pairs_until, max_overlap, spatial_order};
 use colony_kernel::growth::{GrowthLaw, GrowthLayer};
 use colony_kernel::{Vector, ball_mass, mass_and_centre};
 use colony_scenario::MassWeighting;
@@ -34,6 +35,9 @@ pub struct StepSnapshot<V: Vector> {
     pub contact_build: Option<ContactBuild<V>>,
     /// The kernel order before the step's first re-sort, if it re-sorted.
     pub order: Option<Vec<u32>>,
+    /// A rebuild of the candidate list this step was cancelled: the list is not this step's,
+    /// and the relaxation must not run on it.
+    pub detection_cancelled: bool,
 }
 
 impl<V: Vector> Default for StepSnapshot<V> {
@@ -46,6 +50,7 @@ impl<V: Vector> Default for StepSnapshot<V> {
             growth: Vec::new(),
             contact_build: None,
             order: None,
+            detection_cancelled: false,
         }
     }
 }
@@ -75,6 +80,7 @@ pub fn advance_clock<V: Vector>(
     snapshot.growth.clear();
     snapshot.contact_build = None;
     snapshot.order = None;
+    snapshot.detection_cancelled = false;
     for &e in &table.entities {
         let (x, v, r, m, w) = grains.get(e).expect("table entities are grains");
         snapshot.positions.push(x.0);
@@ -241,6 +247,7 @@ pub fn detect_contacts<V: Vector>(
     mut order: ResMut<KernelOrder>,
     mut buffers: ResMut<KernelBuffers<V>>,
     mut snapshot: ResMut<StepSnapshot<V>>,
+    relaxation: Option<Res<RelaxationParams>>,
     grains: Query<(&Position<V>, &Radius)>,
 ) {
     let n = table.entities.len();
@@ -309,12 +316,18 @@ pub fn detect_contacts<V: Vector>(
         &mut snapshot,
         &b.positions,
         &b.radii,
+        relaxation.map_or(Cancel::NEVER, |r| r.0.cancel),
     );
 }
 
 /// Rebuilds the grid's candidate list if it may miss a contact, or if `forced` (a `Fire`
 /// relaxation stopped at the list's allowance); returns whether it did. The step's first
-/// rebuild keeps the build state it replaces in `snapshot`.
+/// rebuild keeps the build state it replaces in `snapshot`; a rebuild stopped by `cancel`
+/// changes nothing but [`StepSnapshot::detection_cancelled`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the list, its build state and the step's record, passed through"
+)]
 pub fn rebuild_if_stale<V: Vector>(
     params: &ContactParams,
     contacts: &mut Contacts,
@@ -323,6 +336,7 @@ pub fn rebuild_if_stale<V: Vector>(
     positions: &[V],
     radii: &[f64],
     forced: bool,
+    cancel: Cancel,
 ) -> bool {
     if !forced
         && !build.stale(positions, radii, params.skin())
@@ -330,12 +344,12 @@ pub fn rebuild_if_stale<V: Vector>(
     {
         return false;
     }
-    rebuild(params, contacts, build, snapshot, positions, radii);
-    true
+    rebuild(params, contacts, build, snapshot, positions, radii, cancel)
 }
 
 /// The grid's candidate list for these positions and radii, and the build state it is checked
-/// against; the step's first rebuild moves the state it replaces into `snapshot`.
+/// against; the step's first rebuild moves the state it replaces into `snapshot`. Returns
+/// false, changing nothing but [`StepSnapshot::detection_cancelled`], if `cancel` stopped it.
 fn rebuild<V: Vector>(
     params: &ContactParams,
     contacts: &mut Contacts,
@@ -343,8 +357,13 @@ fn rebuild<V: Vector>(
     snapshot: &mut StepSnapshot<V>,
     positions: &[V],
     radii: &[f64],
-) {
-    contacts.0 = ContactList::new(positions.len(), grid_pairs(positions, radii, params.skin()));
+    cancel: Cancel,
+) -> bool {
+    let Some(pairs) = grid_pairs_until(positions, radii, params.skin(), cancel) else {
+        snapshot.detection_cancelled = true;
+        return false;
+    };
+    contacts.0 = ContactList::new(positions.len(), pairs);
     if snapshot.contact_build.is_none() {
         snapshot.contact_build = Some(ContactBuild {
             positions: std::mem::take(&mut build.positions),
@@ -357,6 +376,7 @@ fn rebuild<V: Vector>(
     build.radii.clear();
     build.radii.extend_from_slice(radii);
     build.rebuilds += 1;
+    true
 }
 
 /// The implicit step: relaxes every overlap to tolerance. Positions and induced velocities are
@@ -387,6 +407,11 @@ pub fn relax_overlaps<V: Vector>(
         &mut InducedVelocity<V>,
     )>,
 ) {
+    if snapshot.detection_cancelled {
+        stats.converged = false;
+        stats.cancelled = true;
+        return;
+    }
     let b = &mut *buffers;
     b.positions.clear();
     b.radii.clear();
@@ -434,6 +459,7 @@ pub fn relax_overlaps<V: Vector>(
             &b.positions,
             &b.radii,
             report.outran,
+            params.0.cancel,
         )
     {
         let left = params.0.max_iterations.saturating_sub(report.iterations);
@@ -457,7 +483,9 @@ pub fn relax_overlaps<V: Vector>(
             break;
         }
     }
-    let cancelled = !report.converged && params.0.cancel.requested();
+    // A relaxation stopped short, or one whose list could not be rebuilt where it had to be.
+    let cancelled =
+        (!report.converged || snapshot.detection_cancelled) && params.0.cancel.requested();
     if let (Some(mut audit), Some(mut x), false) = (audit, start, cancelled) {
         let clock = std::time::Instant::now();
         let mut d = vec![V::ZERO; x.len()];

@@ -6,6 +6,7 @@
 
 use std::sync::{Arc, OnceLock};
 
+use crate::cancel::Cancel;
 use crate::math::Vector;
 
 /// A candidate contact between grains `pair[0] < pair[1]` (indices into the kernel's slices).
@@ -394,11 +395,26 @@ fn spread(c: u64, d: usize) -> u64 {
 /// Panics if the slices disagree in length or hold more than `u32::MAX` grains.
 #[must_use]
 pub fn grid_pairs<V: Vector>(positions: &[V], radii: &[f64], skin: f64) -> Vec<Pair> {
+    grid_pairs_until(positions, radii, skin, Cancel::NEVER).expect("never cancelled")
+}
+
+/// [`grid_pairs`], polling `cancel` once a grain: `None` if it was raised before the list was
+/// complete (the grains after it are skipped, so a cancelled search ends within microseconds).
+///
+/// # Panics
+/// As [`grid_pairs`].
+#[must_use]
+pub fn grid_pairs_until<V: Vector>(
+    positions: &[V],
+    radii: &[f64],
+    skin: f64,
+    cancel: Cancel,
+) -> Option<Vec<Pair>> {
     use rayon::prelude::*;
     assert_eq!(positions.len(), radii.len());
     let n = positions.len();
     if n < 2 {
-        return Vec::new();
+        return Some(Vec::new());
     }
     let r_max = radii.iter().copied().fold(0.0, f64::max);
     let mut lo = [f64::INFINITY; 3];
@@ -469,9 +485,12 @@ pub fn grid_pairs<V: Vector>(positions: &[V], radii: &[f64], skin: f64) -> Vec<P
         .into_par_iter()
         .with_min_len(1024)
         .flat_map_iter(|i| {
+            let mut found = Vec::new();
+            if cancel.requested() {
+                return found;
+            }
             let xi = positions[i];
             let c: Vec<usize> = (0..V::DIM).map(|k| coord(&xi, k)).collect();
-            let mut found = Vec::new();
             for off in &offsets {
                 let mut nc = [0usize; 3];
                 let mut inside = true;
@@ -497,8 +516,11 @@ pub fn grid_pairs<V: Vector>(positions: &[V], radii: &[f64], skin: f64) -> Vec<P
             found
         })
         .collect();
+    if cancel.requested() {
+        return None;
+    }
     pairs.par_sort_unstable();
-    pairs
+    Some(pairs)
 }
 
 /// Every pair with `|x_i − x_j| < R_i + R_j + skin`, by brute force: the reference the grid must
@@ -671,6 +693,19 @@ mod grid_tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_cancelled_search_returns_no_list() {
+        use crate::cancel::Cancel;
+        use std::sync::atomic::AtomicBool;
+        static RAISED: AtomicBool = AtomicBool::new(true);
+        let (x, r) = scatter::<DVec2>(2000, 30.0, 5);
+        assert_eq!(
+            grid_pairs_until(&x, &r, 0.1, Cancel::NEVER),
+            Some(grid_pairs(&x, &r, 0.1))
+        );
+        assert_eq!(grid_pairs_until(&x, &r, 0.1, Cancel::on(&RAISED)), None);
     }
 
     #[test]
