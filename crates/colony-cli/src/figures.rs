@@ -75,6 +75,9 @@ fn discs_at(trace: &Trace, t: f64) -> Vec<Disc> {
 /// # Errors
 /// A [`CliError`] if a scenario is missing or bad, a run fails, or a file cannot be written.
 pub fn write_all(scenarios: &Path, out: &Path) -> Result<(), CliError> {
+    // An interrupt ends the run in progress within a step (exit 4); each figure written
+    // before it is complete.
+    crate::run::install_interrupt_handler();
     std::fs::create_dir_all(out).map_err(|e| CliError::Io(format!("{}: {e}", out.display())))?;
     let paper = load(scenarios, "paper_two_grains.json")?;
     let soft = load(scenarios, "paper_spring_dashpot.json")?;

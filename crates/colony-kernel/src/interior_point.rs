@@ -1457,39 +1457,26 @@ pub(crate) mod tests {
         let lin = Linearised::new(&x, &r, &m, &all);
         let np = lin.len();
         let zeros = vec![0.0; np];
+        fn solved<V: Vector>(
+            lin: &Linearised<'_, V>,
+            m: &[f64],
+            zeros: &[f64],
+            mu: &mut [f64],
+            cache: &mut Option<Cache>,
+        ) -> bool {
+            solve(lin, m, zeros, mu, 1e-10, Budget::of(1000), cache).converged
+        }
         let mut cache = None;
         let pattern =
             |cache: &Option<Cache>| cache.as_ref().expect("a cache").permuted.row_idx().as_ptr();
         let mut mu = vec![0.0; np];
         TEST_WARM.with(|c| c.set(false));
-        assert!(
-            solve(
-                &lin,
-                &m,
-                &zeros,
-                &mut mu,
-                1e-10,
-                Budget::of(1000),
-                &mut cache
-            )
-            .converged
-        );
+        assert!(solved(&lin, &m, &zeros, &mut mu, &mut cache));
         let first = pattern(&cache);
         // A rebuilt list with the same pairs.
         let again = ContactList::all_pairs(64);
         let lin_again = Linearised::new(&x, &r, &m, &again);
-        assert!(
-            solve(
-                &lin_again,
-                &m,
-                &zeros,
-                &mut mu,
-                1e-10,
-                Budget::of(1000),
-                &mut cache
-            )
-            .converged
-        );
+        assert!(solved(&lin_again, &m, &zeros, &mut mu, &mut cache));
         assert_eq!(pattern(&cache), first, "the same pattern, kept");
         // The same pairs in 3-D: another pattern.
         let x3: Vec<crate::math::DVec3> = x
@@ -1497,18 +1484,7 @@ pub(crate) mod tests {
             .map(|p| crate::math::DVec3::new(p.x, p.y, 0.0))
             .collect();
         let lin3 = Linearised::new(&x3, &r, &m, &again);
-        assert!(
-            solve(
-                &lin3,
-                &m,
-                &zeros,
-                &mut mu,
-                1e-10,
-                Budget::of(1000),
-                &mut cache
-            )
-            .converged
-        );
+        assert!(solved(&lin3, &m, &zeros, &mut mu, &mut cache));
         TEST_WARM.with(|c| c.set(true));
         assert_eq!(cache.as_ref().expect("a cache").dim, 3);
         assert_ne!(
