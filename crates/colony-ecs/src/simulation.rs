@@ -88,9 +88,9 @@ pub enum StepFailure {
         /// Whether sub-steps were allowed (then more than the cap would have been needed).
         substep: bool,
     },
-    /// The step was abandoned: its relaxation saw the cancellation token raised
-    /// ([`Simulation::set_cancel`]). The simulation was rewound to the state the step started
-    /// from, so a checkpoint written now continues as if the step had never begun.
+    /// The step was abandoned: its contact detection or relaxation saw the cancellation token
+    /// raised ([`Simulation::set_cancel`]). The simulation was rewound to the state the step
+    /// started from, so a checkpoint written now continues as if the step had never begun.
     Interrupted {
         /// The step that was abandoned (1-based); the simulation has completed the one before.
         step: u64,
