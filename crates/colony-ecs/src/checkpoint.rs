@@ -557,6 +557,7 @@ mod tests {
         use std::sync::atomic::Ordering;
         let small = include_str!("../../../scenarios/colony_small_2d.json");
         let nutrients = include_str!("../../../scenarios/yeast_colony_2d_nutrients.json");
+        let paper = include_str!("../../../scenarios/paper_two_grains.json");
         // Each solver family's own memory (`pgs` and the dual methods their separations,
         // `fire` its motion), budding steps (buds spawned, then taken back, and the grid
         // rebuilt and re-sorted for them: steps 16, 80 and 144 of the small scene, 100 of the
@@ -574,12 +575,19 @@ mod tests {
             (small, Some(Solver::Pgs), vec![150], true),
             (small, Some(Solver::InteriorPoint), vec![150], true),
             (nutrients, None, vec![99], false),
+            // A first step: its sizes are the scenario's, not a growth step's.
+            (paper, None, vec![0], false),
         ];
         for (text, solver, steps, budding) in cases {
             let mut scenario = Scenario::from_json(text, "scene.json").unwrap();
             // Room past the last target for a step with work and the eight steps after it.
             let last = *steps.iter().max().unwrap();
-            scenario.time.t_end = scenario.time.dt * (last + 60) as f64;
+            if text == paper {
+                // Its bud growing, though its scenario radius is 0: the first step starts from
+                // a size no growth step gave.
+                scenario.time.t_start = 0.6;
+            }
+            scenario.time.t_end = scenario.time.t_start + scenario.time.dt * (last + 60) as f64;
             if let Some(solver) = solver {
                 scenario.relaxation.as_mut().unwrap().solver = solver;
             }
@@ -589,12 +597,18 @@ mod tests {
             for target in steps {
                 let mut plain = Simulation::<DVec2>::new(&scenario).unwrap();
                 let mut cancellable = Simulation::<DVec2>::new(&scenario).unwrap();
-                let (cancel, flag) = token();
-                cancellable.set_cancel(cancel);
                 for _ in 0..target {
                     plain.step().unwrap();
                     cancellable.step().unwrap();
                 }
+                // Every other target from a resumed run, whose first step's sizes are the
+                // checkpoint's.
+                if target % 2 == 1 {
+                    cancellable =
+                        Simulation::resume(&cancellable.checkpoint(&scenario, target)).unwrap();
+                }
+                let (cancel, flag) = token();
+                cancellable.set_cancel(cancel);
                 // Raised before the step: every stage before the relaxation runs, and its
                 // solver stops at its first test, unless that test passes (the warm start
                 // solved the step): then the step completes as it would have, and the next

@@ -16,7 +16,7 @@ use colony_scenario::{BudPattern, MassWeighting, Num, Scenario, Solver};
 use crate::components::*;
 use crate::resources::*;
 use crate::schedule::{Plan, PlanParams};
-use crate::systems::{StepSnapshot, detect_contacts, record_stats};
+use crate::systems::{StepSnapshot, detect_contacts, grown_sizes, record_stats};
 
 fn vector<V: Vector>(v: &Option<Vec<f64>>) -> Option<V> {
     v.as_ref().and_then(|c| V::try_from_slice(c))
@@ -228,6 +228,8 @@ pub struct Simulation<V: Vector> {
     cancel: Cancel,
     /// What a cancelled step restores besides [`StepSnapshot`]: kept only with a token set.
     start: Option<StepStart>,
+    /// No step has completed yet: the grains' sizes are the scenario's or the checkpoint's.
+    first_step: bool,
     _dimension: PhantomData<V>,
 }
 
@@ -450,6 +452,7 @@ impl<V: Vector> Simulation<V> {
             plan,
             cancel: Cancel::NEVER,
             start: None,
+            first_step: true,
             _dimension: PhantomData,
         })
     }
@@ -513,7 +516,9 @@ impl<V: Vector> Simulation<V> {
                 warm_start: self.world.resource::<KernelBuffers<V>>().relaxer.memory(),
             });
         }
+        self.world.resource_mut::<StepSnapshot<V>>().record_sizes = self.first_step;
         let failure = self.run_step();
+        self.first_step &= failure.is_err();
         if failure.is_err() {
             // The invariants reported after a failure are those of the last good state.
             *self.world.resource_mut::<StepStats<V>>() = before;
@@ -537,21 +542,29 @@ impl<V: Vector> Simulation<V> {
             world.despawn(e);
         }
         let table = world.resource::<GrainTable>().entities.clone();
-        for (k, &e) in table.iter().enumerate() {
-            let mut grain = world.entity_mut(e);
-            grain.insert(Position(snapshot.positions[k]));
-            if velocities {
-                grain.insert(Velocity(snapshot.velocities[k]));
-            }
-            let [r, m, w] = snapshot.sizes[k];
-            grain.insert((Radius(r), Mass(m), RelaxationMass(w)));
-        }
         // Each grain's first record is its state before the step: apply the records last first.
         for &(k, b) in snapshot.budding.iter().rev() {
             world.entity_mut(table[k]).insert(b);
         }
         for &(k, law) in snapshot.growth.iter().rev() {
             world.entity_mut(table[k]).insert(Growth(law));
+        }
+        let material = *world.resource::<MaterialParams>();
+        for (k, &e) in table.iter().enumerate() {
+            let mut grain = world.entity_mut(e);
+            grain.insert(Position(snapshot.positions[k]));
+            if velocities {
+                grain.insert(Velocity(snapshot.velocities[k]));
+            }
+            // The sizes the last step's growth gave (or, on the first step, those recorded).
+            let sizes = match (snapshot.sizes.get(k), grain.get::<Growth>()) {
+                (Some(&sizes), _) => Some(sizes),
+                (None, Some(g)) => Some(grown_sizes::<V>(&g.0, &start.clock, &material)),
+                (None, None) => None,
+            };
+            if let Some([r, m, w]) = sizes {
+                grain.insert((Radius(r), Mass(m), RelaxationMass(w)));
+            }
         }
         if let Some(order) = snapshot.order {
             world.resource_mut::<KernelOrder>().0 = order;

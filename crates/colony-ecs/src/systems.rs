@@ -25,8 +25,14 @@ pub struct StepSnapshot<V: Vector> {
     pub positions: Vec<V>,
     /// Velocities at the start of the step, in table order.
     pub velocities: Vec<V>,
-    /// `(radius, mass, relaxation mass)` at the start of the step, in table order.
+    /// `(radius, mass, relaxation mass)` at the start of the step, in table order, only if
+    /// [`record_sizes`](Self::record_sizes): on a simulation's first step, whose sizes came from
+    /// its scenario or checkpoint. Every later step starts from the sizes [`grow_grains`] gave
+    /// the growing grains ([`grown_sizes`] of their laws, which the snapshot keeps), and the
+    /// other grains' never change.
     pub sizes: Vec<[f64; 3]>,
+    /// Whether this step records [`sizes`](Self::sizes) (set by the simulation each step).
+    pub record_sizes: bool,
     /// Budding records this step changed, as they were (table index, record).
     pub budding: Vec<(usize, Budding<V>)>,
     /// Growth laws this step changed, as they were (table index, law).
@@ -46,6 +52,7 @@ impl<V: Vector> Default for StepSnapshot<V> {
             positions: Vec::new(),
             velocities: Vec::new(),
             sizes: Vec::new(),
+            record_sizes: true,
             budding: Vec::new(),
             growth: Vec::new(),
             contact_build: None,
@@ -88,7 +95,9 @@ pub fn advance_clock<V: Vector>(
         if let Some(v) = v {
             snapshot.velocities.push(v.0);
         }
-        snapshot.sizes.push([r.0, m.0, w.0]);
+        if snapshot.record_sizes {
+            snapshot.sizes.push([r.0, m.0, w.0]);
+        }
     }
 }
 
@@ -219,16 +228,29 @@ pub fn grow_grains<V: Vector>(
     material: Res<MaterialParams>,
     mut grains: Query<(&Growth, &mut Radius, &mut Mass, &mut RelaxationMass)>,
 ) {
-    let (t, mid) = (clock.time, 0.5 * (clock.previous + clock.time));
-    let density = material.density;
     for (growth, mut radius, mut mass, mut weight) in &mut grains {
-        radius.0 = growth.0.radius_at(t);
-        mass.0 = ball_mass::<V>(radius.0, density);
-        weight.0 = match material.weighting {
-            MassWeighting::EndOfStep => mass.0,
-            MassWeighting::Midpoint => ball_mass::<V>(growth.0.radius_at(mid), density),
-        };
+        [radius.0, mass.0, weight.0] = grown_sizes::<V>(&growth.0, &clock, &material);
     }
+}
+
+/// A growing grain's radius, mass and relaxation mass at the end of the step `clock` ends, by
+/// its law `law`: what [`grow_grains`] writes, and what a cancelled step restores.
+#[must_use]
+pub fn grown_sizes<V: Vector>(
+    law: &GrowthLaw,
+    clock: &Clock,
+    material: &MaterialParams,
+) -> [f64; 3] {
+    let radius = law.radius_at(clock.time);
+    let mass = ball_mass::<V>(radius, material.density);
+    let weight = match material.weighting {
+        MassWeighting::EndOfStep => mass,
+        MassWeighting::Midpoint => ball_mass::<V>(
+            law.radius_at(0.5 * (clock.previous + clock.time)),
+            material.density,
+        ),
+    };
+    [radius, mass, weight]
 }
 
 /// Contact candidates: all pairs (rebuilt only when the grain count changes), or the grid's pairs
