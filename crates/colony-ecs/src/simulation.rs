@@ -556,15 +556,18 @@ impl<V: Vector> Simulation<V> {
             if velocities {
                 grain.insert(Velocity(snapshot.velocities[k]));
             }
-            // The sizes the last step's growth gave (or, on the first step, those recorded).
-            let sizes = match (snapshot.sizes.get(k), grain.get::<Growth>()) {
-                (Some(&sizes), _) => Some(sizes),
-                (None, Some(g)) => Some(grown_sizes::<V>(&g.0, &start.clock, &material)),
-                (None, None) => None,
-            };
-            if let Some([r, m, w]) = sizes {
+            // The sizes the last step's growth gave (a first step's are recorded, below).
+            if !snapshot.record_sizes
+                && let Some(g) = grain.get::<Growth>()
+            {
+                let [r, m, w] = grown_sizes::<V>(&g.0, &start.clock, &material);
                 grain.insert((Radius(r), Mass(m), RelaxationMass(w)));
             }
+        }
+        for &(k, [r, m, w]) in &snapshot.sizes {
+            world
+                .entity_mut(table[k])
+                .insert((Radius(r), Mass(m), RelaxationMass(w)));
         }
         if let Some(order) = snapshot.order {
             world.resource_mut::<KernelOrder>().0 = order;

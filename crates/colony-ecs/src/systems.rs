@@ -25,12 +25,12 @@ pub struct StepSnapshot<V: Vector> {
     pub positions: Vec<V>,
     /// Velocities at the start of the step, in table order.
     pub velocities: Vec<V>,
-    /// `(radius, mass, relaxation mass)` at the start of the step, in table order, only if
-    /// [`record_sizes`](Self::record_sizes): on a simulation's first step, whose sizes came from
-    /// its scenario or checkpoint. Every later step starts from the sizes [`grow_grains`] gave
-    /// the growing grains ([`grown_sizes`] of their laws, which the snapshot keeps), and the
-    /// other grains' never change.
-    pub sizes: Vec<[f64; 3]>,
+    /// `(radius, mass, relaxation mass)` of each growing grain at the start of the step (table
+    /// index, sizes), only if [`record_sizes`](Self::record_sizes): on a simulation's first
+    /// step, whose sizes came from its scenario or checkpoint. Every later step starts from the
+    /// sizes [`grow_grains`] gave ([`grown_sizes`] of the laws the snapshot keeps), and the
+    /// sizes of grains that do not grow never change.
+    pub sizes: Vec<(usize, [f64; 3])>,
     /// Whether this step records [`sizes`](Self::sizes) (set by the simulation each step).
     pub record_sizes: bool,
     /// Budding records this step changed, as they were (table index, record).
@@ -71,6 +71,7 @@ pub fn advance_clock<V: Vector>(
     grains: Query<(
         &Position<V>,
         Option<&Velocity<V>>,
+        Has<Growth>,
         &Radius,
         &Mass,
         &RelaxationMass,
@@ -88,15 +89,15 @@ pub fn advance_clock<V: Vector>(
     snapshot.contact_build = None;
     snapshot.order = None;
     snapshot.detection_cancelled = false;
-    for &e in &table.entities {
-        let (x, v, r, m, w) = grains.get(e).expect("table entities are grains");
+    for (k, &e) in table.entities.iter().enumerate() {
+        let (x, v, grows, r, m, w) = grains.get(e).expect("table entities are grains");
         snapshot.positions.push(x.0);
         // Grains carry a velocity only in scenes that integrate one.
         if let Some(v) = v {
             snapshot.velocities.push(v.0);
         }
-        if snapshot.record_sizes {
-            snapshot.sizes.push([r.0, m.0, w.0]);
+        if snapshot.record_sizes && grows {
+            snapshot.sizes.push((k, [r.0, m.0, w.0]));
         }
     }
 }
