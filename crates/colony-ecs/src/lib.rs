@@ -37,6 +37,6 @@ pub use schedule::{Plan, PlanParams, StepSystems};
 pub use simulation::{GrainState, SetupError, Simulation, StepFailure, TRACKED_GRAINS_MAX};
 pub use systems::{
     SUBSTEP_FRACTION, StatsQuery, StepSnapshot, advance_clock, bud_grains, detect_contacts,
-    drift_grains, grow_grains, integrate_contacts, integration_stable, limit_growth, measure_stats,
-    rebuild_if_stale, record_stats, relax_overlaps, relaxation_converged,
+    drift_grains, grow_grains, grown_sizes, integrate_contacts, integration_stable, limit_growth,
+    measure_stats, rebuild_if_stale, record_stats, relax_overlaps, relaxation_converged,
 };
