@@ -81,7 +81,7 @@ use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
-use crate::cancel::Budget;
+use crate::cancel::{Budget, Cancel};
 use crate::dual::{LinearSolve, Linearised, test};
 use crate::geometry::{Pair, adopt_if_same};
 use crate::math::Vector;
@@ -156,7 +156,9 @@ pub struct Cache {
     /// `u32` indices (faer takes any index type): half the memory of `usize` for the pattern
     /// and the symbolic factor; a problem too large for them has no cache, and the solve reports
     /// failure (the relaxation then goes on with `apgd`).
-    symbolic: SymbolicCholesky<u32>,
+    /// Shared, so that a factorisation running on a thread of its own may outlive the call
+    /// that abandoned it ([`Problem::factorise`]).
+    symbolic: Arc<SymbolicCholesky<u32>>,
     /// Where each column of the lower triangle of `K = M + Σ ∇h ∇hᵀ` starts, the unknowns in
     /// the grains' order (the order [`Cache::assemble`] walks).
     col_ptr: Vec<u32>,
@@ -164,7 +166,7 @@ pub struct Cache {
     /// factorisation reads, and where each entry of `K`'s lower triangle lands in it: the
     /// assembly writes the values in that order, so faer need not permute the matrix on every
     /// factorisation.
-    permuted: SymbolicSparseColMat<u32>,
+    permuted: Arc<SymbolicSparseColMat<u32>>,
     slot: Vec<u32>,
     /// Each pair's position among its first grain's pairs (that grain's off-diagonal block).
     rank: Vec<u32>,
@@ -228,9 +230,9 @@ impl Cache {
         Some(Self {
             pairs: Arc::clone(pairs),
             dim,
-            symbolic,
+            symbolic: Arc::new(symbolic),
             col_ptr: pattern.col_ptr().to_vec(),
-            permuted,
+            permuted: Arc::new(permuted),
             slot,
             rank,
             spare: Mutex::new(Vec::new()),
@@ -239,10 +241,7 @@ impl Cache {
 
     /// The supernodal structure: `FORCE_SUPERNODAL` makes every factorisation supernodal.
     fn supernodal(&self) -> &SymbolicSupernodalCholesky<u32> {
-        match self.symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => s,
-            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("checked by `permute`"),
-        }
+        supernodal(&self.symbolic)
     }
 
     /// The values of `M + Σ_p penalty_p ∇h_p ∇h_pᵀ`, in the order of the permuted pattern.
@@ -281,6 +280,76 @@ impl Cache {
             }
         }
         val
+    }
+}
+
+/// The supernodal structure of `symbolic` (`FORCE_SUPERNODAL` makes every factorisation
+/// supernodal).
+fn supernodal(symbolic: &SymbolicCholesky<u32>) -> &SymbolicSupernodalCholesky<u32> {
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Supernodal(s) => s,
+        SymbolicCholeskyRaw::Simplicial(_) => unreachable!("checked by `permute`"),
+    }
+}
+
+/// Factorisations with at least this many stored values run on a thread of their own, which
+/// the solve stops waiting for once it is cancelled: about 16 000 grains in 2-D, where one takes
+/// some 50 ms (`docs/performance.md`); at 10⁵ grains one takes about 0.6 s, longer than an
+/// interrupt should wait. Smaller ones run on the calling thread (a thread costs tens of µs).
+pub(crate) const DETACHED_FACTOR_VALUES: usize = 1 << 18;
+
+/// The numeric Cholesky factor of the matrix `values` (in the order of `permuted`) into
+/// `factor`, with `scratch`; `None` if it is not positive definite.
+fn numeric_factor(
+    symbolic: &SymbolicCholesky<u32>,
+    permuted: &SymbolicSparseColMat<u32>,
+    values: &[f64],
+    mut factor: Vec<f64>,
+    mut scratch: MemBuffer,
+) -> Option<(Vec<f64>, MemBuffer)> {
+    let matrix = SparseColMatRef::new(permuted.as_ref(), values);
+    factorize_supernodal_numeric_llt::<u32, f64>(
+        &mut factor,
+        matrix,
+        LltRegularization::default(),
+        supernodal(symbolic),
+        Par::Seq,
+        MemStack::new(&mut scratch),
+        Default::default(),
+    )
+    .ok()?;
+    Some((factor, scratch))
+}
+
+/// [`numeric_factor`] on a thread of its own, polling `cancel` every 20 ms while it runs:
+/// `None` if cancelled (the thread finishes alone and its factor is dropped) or if it failed.
+/// The factorisation is sequential (`Par::Seq`), so its values are the same bits on any
+/// thread.
+fn detached_factor(
+    cache: &Cache,
+    values: Vec<f64>,
+    factor: Vec<f64>,
+    scratch: MemBuffer,
+    cancel: Cancel,
+) -> Option<(Vec<f64>, MemBuffer)> {
+    use std::sync::mpsc::{RecvTimeoutError, sync_channel};
+    let (symbolic, permuted) = (Arc::clone(&cache.symbolic), Arc::clone(&cache.permuted));
+    let (done, answer) = sync_channel(1);
+    std::thread::Builder::new()
+        .name("factorise".into())
+        .spawn(move || {
+            let _ = done.send(numeric_factor(
+                &symbolic, &permuted, &values, factor, scratch,
+            ));
+        })
+        .ok()?;
+    loop {
+        match answer.recv_timeout(std::time::Duration::from_millis(20)) {
+            Ok(factored) => return factored,
+            Err(RecvTimeoutError::Timeout) if cancel.requested() => return None,
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return None,
+        }
     }
 }
 
@@ -394,16 +463,21 @@ impl<'l, 'a, V: Vector> Problem<'l, 'a, V> {
     }
 
     /// Factorises `M + Σ_p weight_p ∇h_p ∇h_pᵀ`; `None` if it is not numerically positive
-    /// definite (non-finite input) or its workspace cannot be allocated.
-    fn factorise<'c>(&self, cache: &'c Cache, weight: &[f64]) -> Option<Factor<'c>> {
+    /// definite (non-finite input), its workspace cannot be allocated, or `cancel` was raised
+    /// while a factorisation of at least `detach_at` values ran on its own thread.
+    fn factorise<'c>(
+        &self,
+        cache: &'c Cache,
+        weight: &[f64],
+        cancel: Cancel,
+        detach_at: usize,
+    ) -> Option<Factor<'c>> {
         let values = cache.assemble(self.lin, self.masses, weight);
-        let matrix = SparseColMatRef::new(cache.permuted.as_ref(), &values);
-        let symbolic = &cache.symbolic;
-        let supernodal = cache.supernodal();
+        let symbolic = &*cache.symbolic;
         let par = Par::Seq;
-        let mut scratch = MemBuffer::try_new(
+        let scratch = MemBuffer::try_new(
             factorize_supernodal_numeric_llt_scratch::<u32, f64>(
-                supernodal,
+                cache.supernodal(),
                 par,
                 Default::default(),
             )
@@ -413,16 +487,11 @@ impl<'l, 'a, V: Vector> Problem<'l, 'a, V> {
         let mut factor =
             std::mem::take(&mut *cache.spare.lock().unwrap_or_else(PoisonError::into_inner));
         factor.resize(symbolic.len_val(), 0.0);
-        factorize_supernodal_numeric_llt::<u32, f64>(
-            &mut factor,
-            matrix,
-            LltRegularization::default(),
-            supernodal,
-            par,
-            MemStack::new(&mut scratch),
-            Default::default(),
-        )
-        .ok()?;
+        let (factor, scratch) = if values.len() >= detach_at && cancel != Cancel::NEVER {
+            detached_factor(cache, values, factor, scratch, cancel)?
+        } else {
+            numeric_factor(symbolic, &cache.permuted, &values, factor, scratch)?
+        };
         Some(Factor {
             symbolic,
             values: factor,
@@ -778,7 +847,8 @@ fn interior_point<V: Vector>(
         last_held = Some(holding);
 
         let weight: Vec<f64> = (0..np).map(|p| it.lambda[p] / it.s[p]).collect();
-        let Some(factor) = problem.factorise(cache, &weight) else {
+        let Some(factor) = problem.factorise(cache, &weight, budget.cancel, DETACHED_FACTOR_VALUES)
+        else {
             break;
         };
         counts.factorisations += 1;
@@ -895,7 +965,7 @@ fn crossover<V: Vector>(
         if budget.spent(counts.factorisations) {
             return None;
         }
-        let factor = problem.factorise(cache, &kappa)?;
+        let factor = problem.factorise(cache, &kappa, budget.cancel, DETACHED_FACTOR_VALUES)?;
         counts.factorisations += 1;
         gaps(&lambda, &mut g, counts);
         for _ in 0..MAX_ROUNDS {
@@ -1144,7 +1214,7 @@ pub(crate) mod tests {
     /// bit, as one into fresh memory: faer zeroes them itself, and nothing of the last factor
     /// leaks into the next.
     #[test]
-    fn a_recycled_factor_is_the_same_as_a_fresh_one() {
+    fn a_recycled_or_detached_factor_is_the_same_as_a_fresh_one() {
         let (x, r, m) = squeezed_patch();
         let contacts = ContactList::all_pairs(x.len());
         let lin = Linearised::new(&x, &r, &m, &contacts);
@@ -1158,12 +1228,17 @@ pub(crate) mod tests {
         let first: Vec<f64> = (0..np).map(|p| 10f64.powi((p % 7) as i32 - 3)).collect();
         let second: Vec<f64> = (0..np).map(|p| 1.0 + (p % 5) as f64).collect();
         let b: Vec<f64> = (0..2 * x.len()).map(|u| (u % 11) as f64 - 5.0).collect();
-        let solve = |cache: &Cache, weight: &[f64]| {
-            let factor = problem.factorise(cache, weight).expect("positive definite");
+        // Detached (on a thread of its own, with a token that is never raised) or not.
+        static LOWERED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+        let solve_with = |cache: &Cache, weight: &[f64], detach_at: usize| {
+            let factor = problem
+                .factorise(cache, weight, Cancel::on(&LOWERED), detach_at)
+                .expect("positive definite");
             let mut y = b.clone();
             factor.solve(&mut y);
             y
         };
+        let solve = |cache: &Cache, weight: &[f64]| solve_with(cache, weight, usize::MAX);
         let recycled = Cache::new(x.len(), 2, lin.shared_pairs()).expect("pattern");
         drop(solve(&recycled, &first));
         assert!(
@@ -1180,6 +1255,14 @@ pub(crate) mod tests {
                 .iter()
                 .zip(&fresh)
                 .all(|(a, f)| a.to_bits() == f.to_bits())
+        );
+        let detached = solve_with(&recycled, &second, 0);
+        assert!(
+            detached
+                .iter()
+                .zip(&fresh)
+                .all(|(a, f)| a.to_bits() == f.to_bits()),
+            "a factorisation on its own thread gives the same bits"
         );
     }
 
