@@ -324,7 +324,7 @@ fn numeric_factor(
 /// [`numeric_factor`] on a thread of its own, polling `cancel` every 20 ms while it runs:
 /// `None` if cancelled (the thread finishes alone and its factor is dropped) or if it failed.
 /// The factorisation is sequential (`Par::Seq`), so its values are the same bits on any
-/// thread.
+/// thread; where no thread can be started it runs on this one.
 fn detached_factor(
     cache: &Cache,
     values: Vec<f64>,
@@ -332,17 +332,31 @@ fn detached_factor(
     scratch: MemBuffer,
     cancel: Cancel,
 ) -> Option<(Vec<f64>, MemBuffer)> {
-    use std::sync::mpsc::{RecvTimeoutError, sync_channel};
+    use std::sync::mpsc::{RecvTimeoutError, SendError, sync_channel};
     let (symbolic, permuted) = (Arc::clone(&cache.symbolic), Arc::clone(&cache.permuted));
+    // The work goes over a channel once the thread runs, so that it is still here if none can.
+    let (give, take) = sync_channel::<(Vec<f64>, Vec<f64>, MemBuffer)>(1);
     let (done, answer) = sync_channel(1);
-    std::thread::Builder::new()
+    let spawned = std::thread::Builder::new()
         .name("factorise".into())
         .spawn(move || {
-            let _ = done.send(numeric_factor(
-                &symbolic, &permuted, &values, factor, scratch,
-            ));
-        })
-        .ok()?;
+            if let Ok((values, factor, scratch)) = take.recv() {
+                let _ = done.send(numeric_factor(
+                    &symbolic, &permuted, &values, factor, scratch,
+                ));
+            }
+        });
+    let job = (values, factor, scratch);
+    let job = match spawned {
+        Ok(_) => match give.send(job) {
+            Ok(()) => None,
+            Err(SendError(job)) => Some(job),
+        },
+        Err(_) => Some(job),
+    };
+    if let Some((values, factor, scratch)) = job {
+        return numeric_factor(&cache.symbolic, &cache.permuted, &values, factor, scratch);
+    }
     loop {
         match answer.recv_timeout(std::time::Duration::from_millis(20)) {
             Ok(factored) => return factored,
