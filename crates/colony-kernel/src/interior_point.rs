@@ -293,10 +293,12 @@ fn supernodal(symbolic: &SymbolicCholesky<u32>) -> &SymbolicSupernodalCholesky<u
 }
 
 /// Factorisations with at least this many stored values run on a thread of their own, which
-/// the solve stops waiting for once it is cancelled: about 16 000 grains in 2-D, where one takes
-/// some 50 ms (`docs/performance.md`); at 10⁵ grains one takes about 0.6 s, longer than an
-/// interrupt should wait. Smaller ones run on the calling thread (a thread costs tens of µs).
-pub(crate) const DETACHED_FACTOR_VALUES: usize = 1 << 18;
+/// the solve stops waiting for once it is cancelled: from about 40 000 grains in 2-D, where one
+/// takes some 0.2 s (`docs/performance.md`); at 10⁵ grains one takes about 0.6 s, longer than
+/// an interrupt should wait beside a checkpoint's 0.4 s. Smaller ones run on the calling
+/// thread: a factor written on another core may be slower to solve with from this one, a cost
+/// that same-run timings at 32 768 grains could not tell from the machine's noise.
+pub(crate) const DETACHED_FACTOR_VALUES: usize = 1 << 19;
 
 /// The numeric Cholesky factor of the matrix `values` (in the order of `permuted`) into
 /// `factor`, with `scratch`; `None` if it is not positive definite.
